@@ -1,0 +1,269 @@
+#include "fingertrack/core/yaml_file.hpp"
+
+#include <cmath>
+
+#include <opencv2/core.hpp>
+
+#include "fingertrack/core/input_error.hpp"
+#include "fingertrack/core/validation.hpp"
+
+namespace fingertrack {
+namespace {
+
+std::string describeNode(const cv::FileNode& node) {
+  if (node.empty() || node.isNone()) return "(missing)";
+  if (node.isInt()) return std::to_string(static_cast<int>(node));
+  if (node.isReal()) return formatValue(static_cast<double>(node));
+  if (node.isString()) return "'" + static_cast<std::string>(node) + "'";
+  if (node.isSeq()) return "(a sequence of " + std::to_string(node.size()) + ")";
+  if (node.isMap()) return "(a map)";
+  return "(unreadable)";
+}
+
+bool isOpenCvMatrix(const cv::FileNode& node) {
+  return node.isMap() && !node["rows"].empty() && !node["cols"].empty() && !node["data"].empty();
+}
+
+}  // namespace
+
+YamlMap::YamlMap(std::shared_ptr<Shared> shared, cv::FileNode node, std::string prefix)
+    : shared_(std::move(shared)), node_(node), prefix_(std::move(prefix)) {
+  shared_->maps.emplace_back(prefix_, node_);
+}
+
+YamlMap YamlMap::openFile(const std::string& path) {
+  auto shared = std::make_shared<Shared>();
+  shared->file = path;
+  try {
+    if (!shared->storage.open(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_YAML)) {
+      throw InputError(path, "", "", "cannot be opened (missing or unreadable file)");
+    }
+  } catch (const cv::Exception& e) {
+    throw InputError(path, "", "", "is not valid YAML (" + std::string(e.msg) + ")");
+  }
+  cv::FileNode root = shared->storage.root();
+  if (!root.isMap()) throw InputError(path, "", "", "must be a YAML map of keys");
+  return YamlMap(shared, root, "");
+}
+
+std::string YamlMap::keyPath(const std::string& key) const {
+  return prefix_.empty() ? key : prefix_ + "." + key;
+}
+
+bool YamlMap::has(const std::string& key) const {
+  cv::FileNode node = node_[key];
+  return !node.empty() && !node.isNone();
+}
+
+cv::FileNode YamlMap::get(const std::string& key) const {
+  shared_->consumed.insert(keyPath(key));
+  return node_[key];
+}
+
+cv::FileNode YamlMap::require(const std::string& key) const {
+  cv::FileNode node = get(key);
+  if (node.empty() || node.isNone()) fail(key, "(missing)", "is required");
+  return node;
+}
+
+void YamlMap::fail(const std::string& key, const std::string& value, const std::string& rule) const {
+  throw InputError(shared_->file, keyPath(key), value, rule);
+}
+
+double YamlMap::number(const std::string& key) const {
+  cv::FileNode node = require(key);
+  if (!node.isInt() && !node.isReal()) fail(key, describeNode(node), "must be a number");
+  const double value = static_cast<double>(node);
+  if (!std::isfinite(value)) fail(key, describeNode(node), "must be a finite number");
+  return value;
+}
+
+double YamlMap::number(const std::string& key, double fallback) const {
+  return has(key) ? number(key) : (get(key), fallback);
+}
+
+int YamlMap::integer(const std::string& key) const {
+  cv::FileNode node = require(key);
+  if (!node.isInt()) fail(key, describeNode(node), "must be an integer");
+  return static_cast<int>(node);
+}
+
+int YamlMap::integer(const std::string& key, int fallback) const {
+  return has(key) ? integer(key) : (get(key), fallback);
+}
+
+bool YamlMap::boolean(const std::string& key, bool fallback) const {
+  if (!has(key)) return get(key), fallback;
+  cv::FileNode node = get(key);
+  if (node.isInt()) {
+    const int value = static_cast<int>(node);
+    if (value == 0 || value == 1) return value == 1;
+  } else if (node.isString()) {
+    const std::string value = static_cast<std::string>(node);
+    if (value == "true") return true;
+    if (value == "false") return false;
+  }
+  fail(key, describeNode(node), "must be true or false");
+}
+
+std::string YamlMap::text(const std::string& key) const {
+  cv::FileNode node = require(key);
+  if (!node.isString()) fail(key, describeNode(node), "must be a string");
+  return static_cast<std::string>(node);
+}
+
+std::string YamlMap::text(const std::string& key, const std::string& fallback) const {
+  return has(key) ? text(key) : (get(key), fallback);
+}
+
+std::vector<double> YamlMap::numbers(const std::string& key) const {
+  cv::FileNode node = require(key);
+  if (!node.isSeq()) fail(key, describeNode(node), "must be a sequence of numbers");
+  std::vector<double> values;
+  for (const cv::FileNode& item : node) {
+    if (!item.isInt() && !item.isReal()) fail(key, describeNode(item), "must hold numbers only");
+    const double value = static_cast<double>(item);
+    if (!std::isfinite(value)) fail(key, describeNode(item), "must hold finite numbers only");
+    values.push_back(value);
+  }
+  return values;
+}
+
+Eigen::VectorXd YamlMap::vector(const std::string& key, int size) const {
+  cv::FileNode node = require(key);
+  if (isOpenCvMatrix(node) && static_cast<int>(node["rows"]) == size) {
+    return matrix(key, size, 1).col(0);
+  }
+  if (isOpenCvMatrix(node)) return matrix(key, 1, size).row(0).transpose();
+  return matrix(key, size, 1).col(0);
+}
+
+Eigen::MatrixXd YamlMap::matrix(const std::string& key, int rows, int cols) const {
+  cv::FileNode node = require(key);
+  const std::string shape = std::to_string(rows) + "x" + std::to_string(cols);
+  Eigen::MatrixXd result(rows, cols);
+  if (isOpenCvMatrix(node)) {
+    cv::Mat mat;
+    try {
+      node >> mat;
+    } catch (const cv::Exception&) {
+      fail(key, describeNode(node), "must be a readable opencv-matrix");
+    }
+    if (mat.rows != rows || mat.cols != cols || mat.channels() != 1) {
+      fail(key, std::to_string(mat.rows) + "x" + std::to_string(mat.cols),
+           "must be a " + shape + " matrix");
+    }
+    mat.convertTo(mat, CV_64F);
+    for (int r = 0; r < rows; ++r)
+      for (int c = 0; c < cols; ++c) result(r, c) = mat.at<double>(r, c);
+  } else if (node.isSeq()) {
+    const std::vector<double> values = numbers(key);
+    if (values.size() != static_cast<size_t>(rows * cols)) {
+      fail(key, "(" + std::to_string(values.size()) + " numbers)",
+           "must hold " + std::to_string(rows * cols) + " numbers (" + shape + ", row-major)");
+    }
+    for (int r = 0; r < rows; ++r)
+      for (int c = 0; c < cols; ++c) result(r, c) = values[static_cast<size_t>(r * cols + c)];
+  } else {
+    fail(key, describeNode(node), "must be a " + shape + " matrix (opencv-matrix or sequence)");
+  }
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) {
+      if (!std::isfinite(result(r, c))) {
+        fail(key + "[" + std::to_string(r) + "," + std::to_string(c) + "]",
+             formatValue(result(r, c)), "must be a finite number");
+      }
+    }
+  }
+  return result;
+}
+
+std::optional<Eigen::MatrixXd> YamlMap::optionalMatrix(const std::string& key, int rows,
+                                                       int cols) const {
+  if (!has(key)) return get(key), std::nullopt;
+  return matrix(key, rows, cols);
+}
+
+YamlMap YamlMap::map(const std::string& key) const {
+  cv::FileNode node = require(key);
+  if (!node.isMap() || isOpenCvMatrix(node)) fail(key, describeNode(node), "must be a map of keys");
+  return YamlMap(shared_, node, keyPath(key));
+}
+
+std::optional<YamlMap> YamlMap::optionalMap(const std::string& key) const {
+  if (!has(key)) return get(key), std::nullopt;
+  return map(key);
+}
+
+void YamlMap::rejectUnknownKeys() const {
+  for (const auto& [prefix, node] : shared_->maps) {
+    for (const std::string& key : node.keys()) {
+      const std::string path = prefix.empty() ? key : prefix + "." + key;
+      if (!shared_->consumed.count(path)) {
+        throw InputError(shared_->file, path, describeNode(node[key]), "is not a known key");
+      }
+    }
+  }
+}
+
+YamlWriter::YamlWriter(const std::string& path) : path_(path) {
+  bool opened = false;
+  try {
+    opened = storage_.open(path, cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML);
+  } catch (const cv::Exception&) {
+    opened = false;
+  }
+  if (!opened) throw InputError(path, "", "", "cannot be opened for writing");
+}
+
+YamlWriter::~YamlWriter() {
+  if (storage_.isOpened()) storage_.release();
+}
+
+YamlWriter& YamlWriter::comment(const std::string& text) {
+  storage_.writeComment(text);
+  return *this;
+}
+
+YamlWriter& YamlWriter::number(const std::string& key, double value) {
+  storage_.write(key, value);
+  return *this;
+}
+
+YamlWriter& YamlWriter::integer(const std::string& key, int value) {
+  storage_.write(key, value);
+  return *this;
+}
+
+YamlWriter& YamlWriter::text(const std::string& key, const std::string& value) {
+  storage_.write(key, value);
+  return *this;
+}
+
+YamlWriter& YamlWriter::matrix(const std::string& key, const Eigen::MatrixXd& value) {
+  cv::Mat mat(static_cast<int>(value.rows()), static_cast<int>(value.cols()), CV_64F);
+  for (int r = 0; r < mat.rows; ++r)
+    for (int c = 0; c < mat.cols; ++c) mat.at<double>(r, c) = value(r, c);
+  storage_.write(key, mat);
+  return *this;
+}
+
+YamlWriter& YamlWriter::beginMap(const std::string& key) {
+  storage_ << key << "{";
+  return *this;
+}
+
+YamlWriter& YamlWriter::endMap() {
+  storage_ << "}";
+  return *this;
+}
+
+void YamlWriter::close() {
+  try {
+    storage_.release();
+  } catch (const cv::Exception& e) {
+    throw InputError(path_, "", "", "could not be written (" + std::string(e.msg) + ")");
+  }
+}
+
+}  // namespace fingertrack

@@ -1,0 +1,20 @@
+include(GoogleTest)
+
+# ft_add_test(NAME SOURCES ... DEPS ...): one GoogleTest binary, each TEST a CTest test.
+function(ft_add_test name)
+  cmake_parse_arguments(arg "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${arg_SOURCES})
+  target_link_libraries(${name} PRIVATE ${arg_DEPS} GTest::gtest GTest::gtest_main ft_warnings)
+  target_compile_definitions(${name} PRIVATE
+    FT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FT_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+add_subdirectory(core)
+add_subdirectory(camera)
+add_subdirectory(model)
+add_subdirectory(vision)
+add_subdirectory(stereo)
+add_subdirectory(matching)
+add_subdirectory(pipeline)
+add_subdirectory(sim)

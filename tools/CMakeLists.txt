@@ -1,0 +1,1 @@
+# Command-line tools link the libraries; no library links a tool.

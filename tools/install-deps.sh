@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Installs fingertrack's build and test dependencies from Debian 12's own packages.
+# Everything the build needs is found by CMake from these packages; nothing is downloaded
+# from anywhere else.
+set -euo pipefail
+export DEBIAN_FRONTEND=noninteractive
+packages=(
+  build-essential cmake ninja-build pkg-config git
+  libopencv-dev libeigen3-dev libceres-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  libcli11-dev libspdlog-dev libfmt-dev
+  python3
+)
+if ! dpkg-query -W -f='${Status}\n' "${packages[@]}" 2>/dev/null | grep -qv 'install ok installed' \
+   && [ "$(dpkg-query -W -f='${Status}\n' "${packages[@]}" 2>/dev/null | wc -l)" -eq "${#packages[@]}" ]; then
+  echo "install-deps: all ${#packages[@]} packages already installed"
+  exit 0
+fi
+apt-get update -q
+apt-get install -y -q --no-install-recommends "${packages[@]}"
