@@ -10,6 +10,9 @@ function(ft_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
+add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+         -P ${CMAKE_CURRENT_SOURCE_DIR}/layering_test.cmake)
+
 add_subdirectory(core)
 add_subdirectory(camera)
 add_subdirectory(model)

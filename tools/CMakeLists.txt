@@ -1,1 +1,2 @@
 # Command-line tools link the libraries; no library links a tool.
+add_subdirectory(bench)

@@ -1,0 +1,67 @@
+#pragma once
+// The reconstruction stages of one frame set, composed in data-flow order:
+// segmentation → undistortion → epipolar candidates → chain matcher. Stages take values and
+// return values; the only memory kept between frames is scratch space and output capacity, so
+// the steady state allocates nothing.
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "fingertrack/camera/rig.hpp"
+#include "fingertrack/core/image.hpp"
+#include "fingertrack/matching/chain_matcher.hpp"
+#include "fingertrack/model/glove.hpp"
+#include "fingertrack/stereo/epipolar.hpp"
+#include "fingertrack/vision/segmentation.hpp"
+
+namespace fingertrack {
+
+struct ReconstructionOptions {
+  SegmentOptions segment;
+  EpipolarOptions epipolar;
+  MatcherOptions matcher;
+
+  /// Violations keyed "segment.…", "epipolar.…", "matcher.…".
+  Violations validate() const;
+};
+
+/// Wall time of each stage for one frame set, microseconds.
+struct StageTimes {
+  double segment_us = 0.0;
+  double candidates_us = 0.0;
+  double match_us = 0.0;
+};
+
+struct Reconstruction {
+  /// Per camera index.
+  std::vector<std::vector<Blob>> blobs;
+  std::vector<std::vector<ImagePoint>> points;
+  /// Candidates between cameras 0 and 1 (the stereo pair).
+  std::vector<StereoCandidate> candidates;
+  ChainMatch chain;
+  StageTimes times;
+};
+
+class Reconstructor {
+ public:
+  /// Throws InputError when the options are invalid (configuration time, never per frame).
+  Reconstructor(Rig rig, GloveModel glove, ReconstructionOptions options = {});
+
+  /// One image per camera of the rig, in rig order. Never throws.
+  void process(std::span<const ImageView> images, const std::optional<MarkerPrior>& prior,
+               Reconstruction& out);
+
+  const Rig& rig() const { return rig_; }
+  const GloveModel& glove() const { return glove_; }
+  const ReconstructionOptions& options() const { return options_; }
+
+ private:
+  Rig rig_;
+  GloveModel glove_;
+  ReconstructionOptions options_;
+  std::vector<SegmentScratch> segment_scratch_;
+  std::vector<Vec2> centroids_;
+  MatcherScratch matcher_scratch_;
+};
+
+}  // namespace fingertrack
