@@ -1,0 +1,79 @@
+#pragma once
+// Stereo correspondence by epipolar geometry: for every blob of camera a, every blob of camera b
+// inside a band around its epipolar line is a candidate (not only the closest), triangulated and
+// scored by its reprojection residual. Ambiguity is resolved later by the chain matcher.
+// Everything here runs on the tracking path: no exceptions, no allocation once the output vector
+// has grown, and no NaN ever leaves (a degenerate pair is dropped, not reported).
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "fingertrack/camera/rig.hpp"
+
+namespace fingertrack {
+
+struct EpipolarOptions {
+  /// Half-width of the band around the epipolar line, in pixels of camera b.
+  double band_px = 2.0;
+  /// Candidates closer than min_depth to, or farther than max_depth from, either camera (depth
+  /// along its optical axis) are dropped.
+  double min_depth = 0.05;
+  double max_depth = 5.0;
+  /// Candidates whose reprojection RMS exceeds this are dropped.
+  double max_reprojection_px = 2.0;
+
+  Violations validate() const;
+};
+
+/// A blob in a camera after undistortion.
+struct ImagePoint {
+  /// Distorted pixel as measured.
+  Vec2 pixel{0, 0};
+  /// Normalised undistorted point (x/z, y/z) of the same ray.
+  Vec2 normalized{0, 0};
+};
+
+/// A pairing of blob `blob_a` of camera `camera_a` with blob `blob_b` of camera `camera_b`.
+/// Two candidates sharing a (camera, blob) cannot both be markers.
+struct StereoCandidate {
+  CameraIndex camera_a = 0;
+  CameraIndex camera_b = 1;
+  int blob_a = -1;
+  int blob_b = -1;
+  Vec3 p_world{0, 0, 0};
+  /// Distance of blob b from the epipolar curve of blob a, pixels of camera b.
+  double epipolar_distance_px = 0.0;
+  /// sqrt(mean over the observations of the squared pixel residual norm) after refinement.
+  double reprojection_rms_px = 0.0;
+};
+
+/// Undistorts pixel centroids of `camera` into `out` (resized to pixels.size()).
+void undistortPoints(const CameraModel& camera, std::span<const Vec2> pixels,
+                     std::vector<ImagePoint>& out);
+
+/// Distance in pixels of camera b of `point_b` from the epipolar curve of `point_a`, to first
+/// order in the distortion; `essential_ab` is Rig::essential(a, b). Returns nullopt when the
+/// epipolar line is undefined (point_a at the epipole).
+std::optional<double> epipolarDistancePx(const CameraModel& camera_b, const Mat3& essential_ab,
+                                         const ImagePoint& point_a, const ImagePoint& point_b);
+
+/// All candidates between cameras a and b, appended to `out` after clearing it. Blob indices
+/// are positions in points_a / points_b.
+void findStereoCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
+                          std::span<const ImagePoint> points_a, std::span<const ImagePoint> points_b,
+                          const EpipolarOptions& options, std::vector<StereoCandidate>& out);
+
+struct TriangulationInput {
+  CameraIndex camera = 0;
+  ImagePoint point;
+};
+
+/// Linear (DLT) triangulation on normalised points refined by Gauss-Newton on the reprojection
+/// error in pixels (the maximum-likelihood point for isotropic pixel noise). Works for any
+/// number ≥ 2 of observations. Returns nullopt for degenerate geometry: fewer than two
+/// observations, (near-)parallel rays, or a point behind any of the cameras. Writes the
+/// reprojection RMS in pixels if asked.
+std::optional<Vec3> triangulate(const Rig& rig, std::span<const TriangulationInput> observations,
+                                double* reprojection_rms_px = nullptr);
+
+}  // namespace fingertrack
