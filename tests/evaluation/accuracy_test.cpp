@@ -1,0 +1,59 @@
+// Issue 2's accuracy goals on shortened runs of the benchmark's own scenarios: the same code
+// fingertrack-bench runs, on fewer frames so the suite stays quick.
+#include "fingertrack/evaluation/accuracy.hpp"
+
+#include <gtest/gtest.h>
+
+namespace fingertrack::evaluation {
+namespace {
+
+constexpr int kFrames = 700;
+
+AccuracyRun shortRun(const std::string& name) {
+  for (AccuracyRun run : defaultAccuracyRuns()) {
+    if (run.name == name) {
+      run.frames = kFrames;
+      return run;
+    }
+  }
+  ADD_FAILURE() << "no benchmark run named " << name;
+  return {};
+}
+
+class Accuracy : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(Accuracy, ChainIdentifiedWithoutSwapsAndCentroidsAccurate) {
+  const AccuracyResult r = runAccuracy(shortRun(GetParam()));
+  ASSERT_GT(r.eligible_frames, kFrames / 4) << "scenario hardly ever shows all four markers";
+  EXPECT_GE(r.full_chain_fraction, 0.999);
+  EXPECT_EQ(r.identity_swaps, 0);
+  EXPECT_LE(r.centroid_rmse_px, 0.1);
+  EXPECT_GT(r.centroid_samples, r.eligible_frames * 8 - 1);
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenarios, Accuracy,
+                         ::testing::Values("static", "slow", "fast", "clutter20", "occlusion",
+                                           "slow_glove_error", "slow_calibration_error"));
+
+TEST(Accuracy, RawMarkersWithinAThirdOfAMillimetreWhenSlow) {
+  for (const char* name : {"static", "slow"}) {
+    const AccuracyResult r = runAccuracy(shortRun(name));
+    EXPECT_LE(r.marker_rmse_mm, 0.3) << name;
+    EXPECT_GT(r.marker_samples, 4L * r.eligible_frames - 1) << name;
+  }
+}
+
+TEST(Accuracy, JsonHasTheKeysOfIssue2) {
+  AccuracyResult r;
+  r.name = "static";
+  const std::string json = accuracyJson({r}, "test machine");
+  for (const char* key : {"\"scenarios\"", "\"static\"", "\"frames\"", "\"centroid_rmse_px\"",
+                          "\"marker_rmse_mm\"", "\"full_chain_fraction\"", "\"identity_swaps\"",
+                          "\"segment_p50_us\"", "\"segment_p99_us\"", "\"match_p50_us\"",
+                          "\"match_p99_us\""}) {
+    EXPECT_NE(json.find(key), std::string::npos) << key;
+  }
+}
+
+}  // namespace
+}  // namespace fingertrack::evaluation
