@@ -1,0 +1,2 @@
+# tests of ft_vision
+ft_add_test(vision_segmentation_test SOURCES segmentation_test.cpp DEPS ft_vision)
