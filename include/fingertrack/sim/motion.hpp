@@ -1,0 +1,91 @@
+#pragma once
+// The scripted motion of a scenario: a pure function of (spec, time), deterministic given the
+// seed. MotionScript precomputes the segment lists once; sampleMotion() is the one-shot form.
+#include <array>
+#include <vector>
+
+#include "fingertrack/model/glove.hpp"
+#include "fingertrack/sim/scenario.hpp"
+
+namespace fingertrack::sim {
+
+struct MotionSample {
+  ChainPose pose;
+  /// Ground-truth grab state (docs/simulator.md, "Grab truth").
+  bool grab = false;
+};
+
+enum class OcclusionPattern {
+  /// One marker lost in each camera, a different marker in each (paper's first pattern).
+  kOnePerCamera,
+  /// Two markers lost in one camera (paper's second pattern).
+  kTwoInOneCamera,
+};
+
+struct OcclusionInterval {
+  double start_s = 0.0;
+  double end_s = 0.0;
+  OcclusionPattern pattern = OcclusionPattern::kOnePerCamera;
+  /// hidden[camera][marker] for the two cameras of the rig.
+  std::array<std::array<bool, kMarkerCount>, 2> hidden{};
+};
+
+/// A grab: from the start of the scripted bend to the end of the stretch, [start_s, end_s).
+struct GrabInterval {
+  double start_s = 0.0;
+  double end_s = 0.0;
+};
+
+class MotionScript {
+ public:
+  /// Throws InputError when the spec is invalid.
+  explicit MotionScript(const ScenarioSpec& spec);
+
+  MotionSample sample(double t_s) const;
+  /// hidden[camera][marker] at time t (all false outside occlusion intervals and for cameras
+  /// beyond the second).
+  std::array<bool, kMarkerCount> hidden(int camera, double t_s) const;
+
+  const std::vector<OcclusionInterval>& occlusions() const { return occlusions_; }
+  const std::vector<GrabInterval>& grabs() const { return grabs_; }
+  const ScenarioSpec& spec() const { return spec_; }
+
+ private:
+  struct Segment {
+    double start_s, end_s;
+    Vec3 from, to;
+  };
+  struct FlexPhase {
+    double bend_start_s, bend_end_s, stretch_start_s, stretch_end_s;
+  };
+  struct Wave {
+    double amplitude, omega, phase;
+  };
+
+  void buildDrift();
+  void buildSweeps();
+  void buildFlexCycles();
+  void buildChess();
+  void buildOcclusions();
+  void buildTremor();
+
+  Vec3 basePosition(double t_s) const;
+  double alphaAt(double t_s) const;
+  Mat3 handOrientation(double t_s) const;
+
+  ScenarioSpec spec_;
+  std::array<std::vector<Wave>, 3> drift_;
+  std::array<std::vector<Wave>, 3> tremor_;
+  std::vector<Wave> angle_tremor_;
+  std::array<std::vector<Wave>, 3> orientation_waves_;
+  std::vector<Wave> alpha_waves_;
+  std::vector<Segment> segments_;
+  std::vector<FlexPhase> flex_;
+  std::vector<OcclusionInterval> occlusions_;
+  std::vector<GrabInterval> grabs_;
+};
+
+/// One-shot form of MotionScript(spec).sample(t_s); builds the script on every call.
+MotionSample sampleMotion(const ScenarioSpec& spec, double t_s);
+
+}  // namespace fingertrack::sim
