@@ -1,0 +1,1 @@
+ft_add_library(ft_vision SOURCES segmentation.cpp DEPS ft_core)
