@@ -1,0 +1,45 @@
+#pragma once
+// Process model of the finger filter (docs/filter.md, "Process model"): constant acceleration of
+// p0, constant angular velocity of the base frame and, for the joints, either constant rates or
+// the paper's random walk on the angles. Each piece is a pure function so that it can be checked
+// on its own against numeric differences.
+#include "fingertrack/core/validation.hpp"
+#include "fingertrack/filter/state.hpp"
+
+namespace fingertrack {
+
+enum class JointModel {
+  /// α, β driven by α̇, β̇ which are random walks (white angular acceleration); follows flexion
+  /// cycles without lag.
+  kConstantRate,
+  /// The paper's time update: α, β are random walks; α̇, β̇ stay zero and uncoupled.
+  kRandomWalk,
+};
+
+/// Process noise as square roots of the power spectral densities of the driving white noise.
+struct ProcessModelOptions {
+  /// White jerk on p0, m/s³/√Hz (= m/s^2.5).
+  double jerk_noise = 10.0;
+  /// White angular acceleration of the base frame, rad/s²/√Hz (= rad/s^1.5).
+  double angular_acceleration_noise = 20.0;
+  JointModel joint_model = JointModel::kConstantRate;
+  /// kConstantRate: white joint angular acceleration, rad/s²/√Hz.
+  double joint_acceleration_noise = 120.0;
+  /// kRandomWalk: white joint angular rate, rad/s/√Hz (= rad/s^0.5).
+  double joint_rate_noise = 3.0;
+
+  Violations validate() const;
+};
+
+/// x(t + dt) without noise: p += v dt + a dt²/2, v += a dt, R ← R · Exp(ω dt), α += α̇ dt, ….
+FilterState propagateState(const FilterState& x, double dt, JointModel joint_model) noexcept;
+
+/// F = ∂(f(x ⊞ δ) ⊟ f(x)) / ∂δ at δ = 0, the error-state transition over dt.
+void processJacobian(const FilterState& x, double dt, JointModel joint_model,
+                     StateMatrix& F) noexcept;
+
+/// Q over dt: the covariance the white noise accumulates (discretised exactly for the linear
+/// blocks, with the rotation block's small-angle coupling neglected; docs/filter.md).
+void processNoise(const ProcessModelOptions& options, double dt, StateMatrix& Q) noexcept;
+
+}  // namespace fingertrack

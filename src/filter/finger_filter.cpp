@@ -1,0 +1,379 @@
+#include "fingertrack/filter/finger_filter.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+
+#include "fingertrack/filter/measurement_models.hpp"
+
+namespace fingertrack {
+namespace {
+
+constexpr double kSecondsPerNs = 1e-9;
+
+double secondsBetween(TimeNs from, TimeNs to) { return static_cast<double>(to - from) * kSecondsPerNs; }
+
+TimeNs toNs(double seconds) { return static_cast<TimeNs>(std::llround(seconds / kSecondsPerNs)); }
+
+/// Rows of one measurement group being assembled from the members that passed their own gates.
+struct Group {
+  MeasurementJacobian H;
+  MeasurementVector residual;
+  MeasurementCovariance R;
+  int members = 0;
+
+  Group() {
+    H.resize(0, kStateDim);
+    residual.resize(0);
+    R.resize(0, 0);
+  }
+
+  template <int Rows>
+  void add(const MeasurementPrediction<Rows>& prediction,
+           const Eigen::Matrix<double, Rows, 1>& measured, double sigma) {
+    const int row = static_cast<int>(residual.size());
+    H.conservativeResize(row + Rows, Eigen::NoChange);
+    residual.conservativeResize(row + Rows);
+    R.conservativeResize(row + Rows, row + Rows);
+    R.bottomRows<Rows>().setZero();
+    R.rightCols<Rows>().setZero();
+    R.bottomRightCorner<Rows, Rows>().diagonal().setConstant(sigma * sigma);
+    H.bottomRows<Rows>() = prediction.H;
+    residual.tail<Rows>() = measured - prediction.z;
+    ++members;
+  }
+};
+
+// The member's own gate: its residual against its marginal innovation covariance.
+template <int Rows>
+bool passesOwnGate(const StateMatrix& P, const MeasurementPrediction<Rows>& prediction,
+                   const Eigen::Matrix<double, Rows, 1>& measured, double sigma, double gate) {
+  Eigen::Matrix<double, Rows, Rows> S = prediction.H * P * prediction.H.transpose();
+  S.diagonal().array() += sigma * sigma;
+  const Eigen::LLT<Eigen::Matrix<double, Rows, Rows>> llt(S);
+  if (llt.info() != Eigen::Success) return false;
+  const double chi_square = (llt.matrixL().solve(measured - prediction.z)).squaredNorm();
+  return chi_square <= gate;
+}
+
+bool plausibleChain(const GloveModel& glove, const MarkerSet& markers, double tolerance) {
+  for (const Vec3& marker : markers) {
+    if (!marker.allFinite()) return false;
+  }
+  for (size_t link = 0; link < 3; ++link) {
+    const double length = (markers[link + 1] - markers[link]).norm();
+    if (!(std::abs(length - glove.link_lengths[link]) <= tolerance)) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+const char* toString(TrackingState state) {
+  switch (state) {
+    case TrackingState::kLost: return "lost";
+    case TrackingState::kTracking: return "tracking";
+    case TrackingState::kPredicting: return "predicting";
+  }
+  return "unknown";
+}
+
+Violations FilterOptions::validate() const {
+  Checks checks;
+  for (Violation v : process.validate()) checks.require(false, "process." + v.key, v.value, v.rule);
+  checks.positive("marker_sigma", marker_sigma);
+  checks.positive("image_sigma_px", image_sigma_px);
+  checks.inRange("joint_constraint_ratio", joint_constraint_ratio, 0.0, 2.0);
+  checks.positive("joint_constraint_sigma_deg", joint_constraint_sigma_deg);
+  checks.require(std::isfinite(gate_probability) && gate_probability > 0.5 &&
+                     gate_probability < 1.0 - 1e-12,
+                 "gate_probability", formatValue(gate_probability), "must be in (0.5, 1 - 1e-12)");
+  checks.positive("initial_position_sigma", initial_position_sigma);
+  checks.positive("initial_velocity_sigma", initial_velocity_sigma);
+  checks.positive("initial_acceleration_sigma", initial_acceleration_sigma);
+  checks.positive("initial_orientation_sigma_deg", initial_orientation_sigma_deg);
+  checks.positive("initial_angular_velocity_sigma", initial_angular_velocity_sigma);
+  checks.positive("initial_joint_angle_sigma_deg", initial_joint_angle_sigma_deg);
+  checks.positive("initial_joint_rate_sigma", initial_joint_rate_sigma);
+  checks.positive("start_length_tolerance", start_length_tolerance);
+  checks.require(std::isfinite(lost_after_s) && lost_after_s > 0.0 && lost_after_s <= 10.0,
+                 "lost_after_s", formatValue(lost_after_s), "must be in (0, 10] s");
+  checks.atLeast("max_consecutive_rejected_steps", max_consecutive_rejected_steps, 1);
+  checks.inRange("prediction_horizon_s", prediction_horizon_s, 0.0, 1.0);
+  return checks.take();
+}
+
+bool FrameMeasurements::addImagePoint(CameraIndex camera, int marker, const Vec2& pixel_px) noexcept {
+  if (image_point_count >= kMaxImageObservations) return false;
+  image_points[static_cast<size_t>(image_point_count++)] = {camera, marker, pixel_px};
+  return true;
+}
+
+bool FrameMeasurements::fullChain() const noexcept {
+  return std::all_of(marker_found.begin(), marker_found.end(), [](bool found) { return found; });
+}
+
+FingerFilter::FingerFilter(GloveModel glove, Rig rig, FilterOptions options)
+    : glove_(std::move(glove)), rig_(std::move(rig)), options_(std::move(options)) {
+  throwIfInvalid("GloveModel", glove_.validate());
+  throwIfInvalid("FilterOptions", options_.validate());
+  const double p = options_.gate_probability;
+  gates_.point = chiSquareQuantile(p, 3);
+  gates_.pixel = chiSquareQuantile(p, 2);
+  gates_.scalar = chiSquareQuantile(p, 1);
+  for (int rows = 1; rows <= kMaxMeasurementRows; ++rows) {
+    gates_.group[static_cast<size_t>(rows)] = chiSquareQuantile(p, rows);
+  }
+  reset();
+}
+
+void FingerFilter::reset() noexcept {
+  using I = StateIndex;
+  tracking_ = TrackingState::kLost;
+  consecutive_rejected_steps_ = 0;
+  visible_.fill(false);
+  x_ = FilterState{};
+  const FilterOptions& o = options_;
+  StateVector sigma;
+  sigma.segment<3>(I::kPosition).setConstant(o.initial_position_sigma);
+  sigma.segment<3>(I::kVelocity).setConstant(o.initial_velocity_sigma);
+  sigma.segment<3>(I::kAcceleration).setConstant(o.initial_acceleration_sigma);
+  sigma.segment<3>(I::kOrientation).setConstant(degToRad(o.initial_orientation_sigma_deg));
+  sigma.segment<3>(I::kAngularVelocity).setConstant(o.initial_angular_velocity_sigma);
+  sigma.segment<2>(I::kAlpha).setConstant(degToRad(o.initial_joint_angle_sigma_deg));
+  sigma.segment<2>(I::kAlphaRate).setConstant(o.initial_joint_rate_sigma);
+  P_ = sigma.array().square().matrix().asDiagonal();
+}
+
+bool FingerFilter::start(const MarkerSet& markers, TimeNs t) noexcept {
+  if (!plausibleChain(glove_, markers, options_.start_length_tolerance)) {
+    ++counters_.start_refused;
+    return false;
+  }
+  reset();
+  x_ = stateAtRest(chainPoseFromMarkers(markers));
+  if (!healthy()) {
+    resetNumerical();
+    return false;
+  }
+  t_ = t;
+  last_accepted_t_ = t;
+  tracking_ = TrackingState::kTracking;
+  visible_.fill(true);
+  ++counters_.starts;
+  return true;
+}
+
+bool FingerFilter::predict(TimeNs t) noexcept {
+  if (tracking_ == TrackingState::kLost || t < t_) return false;
+  if (secondsBetween(last_accepted_t_, t) > options_.lost_after_s) {
+    ++counters_.resets_timeout;
+    reset();
+    return false;
+  }
+  const double dt = secondsBetween(t_, t);
+  if (dt > 0.0) {
+    StateMatrix F, Q;
+    processJacobian(x_, dt, options_.process.joint_model, F);
+    processNoise(options_.process, dt, Q);
+    x_ = propagateState(x_, dt, options_.process.joint_model);
+    const StateMatrix propagated = F * P_ * F.transpose() + Q;
+    P_ = 0.5 * (propagated + propagated.transpose());
+  }
+  t_ = t;
+  tracking_ = TrackingState::kPredicting;
+  visible_.fill(false);
+  if (!healthy()) {
+    resetNumerical();
+    return false;
+  }
+  return true;
+}
+
+int FingerFilter::updateMarkers(const MarkerSet& markers,
+                                const std::array<bool, kMarkerCount>& found) noexcept {
+  if (tracking_ == TrackingState::kLost) return 0;
+  const auto predictions = predictMarkers(glove_, x_);
+  const double sigma = options_.marker_sigma;
+  Group group;
+  std::array<bool, kMarkerCount> in_group{false, false, false, false};
+  for (size_t i = 0; i < kMarkerCount; ++i) {
+    if (!found[i]) continue;
+    if (markers[i].allFinite() &&
+        passesOwnGate(P_, predictions[i], markers[i], sigma, gates_.point)) {
+      group.add(predictions[i], markers[i], sigma);
+      in_group[i] = true;
+    } else {
+      ++counters_.markers_rejected;
+    }
+  }
+  if (group.members == 0) return 0;
+  StateVector correction;
+  const UpdateOutcome outcome = josephUpdate(P_, group.H, group.residual, group.R,
+                                             gates_.group[static_cast<size_t>(group.residual.size())],
+                                             correction);
+  if (!outcome.accepted) {
+    ++counters_.groups_rejected;
+    counters_.markers_rejected += group.members;
+    return 0;
+  }
+  if (!applyCorrection(correction)) return 0;
+  counters_.markers_accepted += group.members;
+  for (size_t i = 0; i < kMarkerCount; ++i) visible_[i] = visible_[i] || in_group[i];
+  markAccepted();
+  return group.members;
+}
+
+int FingerFilter::updateImagePoints(std::span<const ImageObservation> points) noexcept {
+  if (tracking_ == TrackingState::kLost) return 0;
+  const auto predictions = predictMarkers(glove_, x_);
+  const double sigma = options_.image_sigma_px;
+  Group group;
+  std::array<bool, kMarkerCount> in_group{false, false, false, false};
+  const size_t count = std::min(points.size(), static_cast<size_t>(kMaxImageObservations));
+  counters_.image_points_unusable += static_cast<std::int64_t>(points.size() - count);
+  for (size_t k = 0; k < count; ++k) {
+    const ImageObservation& point = points[k];
+    if (point.marker < 0 || point.marker >= kMarkerCount || !point.pixel_px.allFinite()) {
+      ++counters_.image_points_unusable;
+      continue;
+    }
+    const size_t marker = static_cast<size_t>(point.marker);
+    const std::optional<PixelPrediction> pixel = predictPixel(rig_, point.camera, predictions[marker]);
+    if (!pixel) {
+      ++counters_.image_points_unusable;
+      continue;
+    }
+    if (passesOwnGate(P_, *pixel, point.pixel_px, sigma, gates_.pixel)) {
+      group.add(*pixel, point.pixel_px, sigma);
+      in_group[marker] = true;
+    } else {
+      ++counters_.image_points_rejected;
+    }
+  }
+  if (group.members == 0) return 0;
+  StateVector correction;
+  const UpdateOutcome outcome = josephUpdate(P_, group.H, group.residual, group.R,
+                                             gates_.group[static_cast<size_t>(group.residual.size())],
+                                             correction);
+  if (!outcome.accepted) {
+    ++counters_.groups_rejected;
+    counters_.image_points_rejected += group.members;
+    return 0;
+  }
+  if (!applyCorrection(correction)) return 0;
+  counters_.image_points_accepted += group.members;
+  for (size_t i = 0; i < kMarkerCount; ++i) visible_[i] = visible_[i] || in_group[i];
+  markAccepted();
+  return group.members;
+}
+
+bool FingerFilter::updateJointConstraint() noexcept {
+  if (tracking_ == TrackingState::kLost) return false;
+  Group group;
+  // The constraint is observed as exactly zero; its σ expresses how far fingers deviate from it.
+  const Eigen::Matrix<double, 1, 1> observed_zero = Eigen::Matrix<double, 1, 1>::Zero();
+  group.add(predictJointConstraint(x_, options_.joint_constraint_ratio), observed_zero,
+            degToRad(options_.joint_constraint_sigma_deg));
+  StateVector correction;
+  const UpdateOutcome outcome =
+      josephUpdate(P_, group.H, group.residual, group.R, gates_.scalar, correction);
+  if (!outcome.accepted) {
+    ++counters_.constraints_rejected;
+    return false;
+  }
+  if (!applyCorrection(correction)) return false;
+  ++counters_.constraints_accepted;
+  return true;
+}
+
+FilterOutput FingerFilter::step(const FrameMeasurements& frame) noexcept {
+  if (tracking_ != TrackingState::kLost) {
+    if (frame.t < t_) {
+      ++counters_.frames_out_of_order;
+      return output();
+    }
+    predict(frame.t);
+  }
+  if (tracking_ == TrackingState::kLost) {
+    if (frame.fullChain()) start(frame.markers, frame.t);
+    if (tracking_ == TrackingState::kLost) t_ = frame.t;
+    return output();
+  }
+
+  const int offered = static_cast<int>(std::count(frame.marker_found.begin(), frame.marker_found.end(), true)) +
+                      frame.image_point_count;
+  int accepted = updateMarkers(frame.markers, frame.marker_found);
+  accepted += updateImagePoints(std::span<const ImageObservation>(
+      frame.image_points.data(), static_cast<size_t>(std::clamp(frame.image_point_count, 0, kMaxImageObservations))));
+  const JointConstraintUse use = options_.joint_constraint;
+  if (use == JointConstraintUse::kAlways || (use == JointConstraintUse::kWhenTipMissing && !visible_[3])) {
+    updateJointConstraint();
+  }
+
+  if (tracking_ != TrackingState::kLost) {
+    if (accepted > 0) {
+      consecutive_rejected_steps_ = 0;
+    } else if (offered > 0 && ++consecutive_rejected_steps_ >= options_.max_consecutive_rejected_steps) {
+      ++counters_.resets_rejections;
+      reset();
+    }
+  }
+  if (tracking_ == TrackingState::kLost && frame.fullChain()) start(frame.markers, frame.t);
+  return output();
+}
+
+std::optional<MarkerSet> FingerFilter::predictedMarkers(TimeNs t) const noexcept {
+  if (tracking_ == TrackingState::kLost) return std::nullopt;
+  const double dt = std::max(0.0, secondsBetween(t_, t));
+  return markerPositions(glove_, chainPose(propagateState(x_, dt, options_.process.joint_model)));
+}
+
+FilterOutput FingerFilter::output() const noexcept {
+  FilterOutput out;
+  out.t = t_;
+  out.state = tracking_;
+  out.predicted_t = t_ + toNs(options_.prediction_horizon_s);
+  if (tracking_ == TrackingState::kLost) return out;
+  using I = StateIndex;
+  out.pose = chainPose(x_);
+  out.tip = tipPose(glove_, out.pose);
+  out.velocity = x_.velocity;
+  out.angular_velocity = out.pose.T_world_base.linear() * x_.angular_velocity;
+  out.alpha_rate = x_.alpha_rate;
+  out.beta_rate = x_.beta_rate;
+  out.markers = markerPositions(glove_, out.pose);
+  out.marker_visible = visible_;
+  const PointPrediction tip = predictTipPosition(glove_, x_);
+  out.tip_position_covariance = tip.H * P_ * tip.H.transpose();
+  out.orientation_covariance = P_.block<3, 3>(I::kOrientation, I::kOrientation);
+  out.predicted_pose =
+      chainPose(propagateState(x_, options_.prediction_horizon_s, options_.process.joint_model));
+  out.predicted_tip = tipPose(glove_, out.predicted_pose);
+  return out;
+}
+
+bool FingerFilter::applyCorrection(const StateVector& correction) noexcept {
+  x_ = boxplus(x_, correction);
+  if (healthy()) return true;
+  resetNumerical();
+  return false;
+}
+
+bool FingerFilter::healthy() const noexcept {
+  if (!x_.allFinite() || !P_.allFinite()) return false;
+  const Eigen::LLT<StateMatrix> llt(P_);
+  return llt.info() == Eigen::Success;
+}
+
+void FingerFilter::resetNumerical() noexcept {
+  ++counters_.resets_numerical;
+  reset();
+}
+
+void FingerFilter::markAccepted() noexcept {
+  tracking_ = TrackingState::kTracking;
+  last_accepted_t_ = t_;
+}
+
+}  // namespace fingertrack
