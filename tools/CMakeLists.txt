@@ -1,2 +1,3 @@
 # Command-line tools link the libraries; no library links a tool.
 add_subdirectory(bench)
+add_subdirectory(sim)

@@ -6,6 +6,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "background.hpp"
 #include "blob_profile.hpp"
 #include "fingertrack/core/input_error.hpp"
 #include "random.hpp"
@@ -38,8 +39,9 @@ Violations RenderOptions::validate() const {
       .inRange("halo_fraction", halo_fraction, 0.0, 1.0)
       .inRange("halo_sigma_rel", halo_sigma_rel, 0.1, 10.0)
       .inRange("shot_noise_gain", shot_noise_gain, 0.0, 10.0)
-      .inRange("read_noise_dn", read_noise_dn, 0.0, 30.0)
+      .inRange("read_noise_dn", read_noise_dn, 0.0, 15.0)
       .inRange("black_level_dn", black_level_dn, -50.0, 100.0)
+      .inRange("scene_ambient_dn", scene_ambient_dn, 0.0, 255.0)
       .inRange("scene_max_dn", scene_max_dn, 0.0, 255.0)
       .inRange("scene_gamma", scene_gamma, 0.1, 10.0)
       .inRange("scene_cells", scene_cells, 1, 512)
@@ -109,16 +111,22 @@ Simulator::Simulator(Rig rig, GloveModel glove, ScenarioSpec spec, RenderOptions
                cv::INTER_CUBIC);
     CameraCanvas& canvas = canvases_[static_cast<size_t>(c)];
     canvas.scene.resize(pixels);
+    canvas.clean_background.resize(pixels);
+    canvas.noise_sigma.resize(pixels);
     canvas.signal.assign(pixels, 0.0f);
     const int ox = w / cells_x;
     const int oy = h / cells_y;
     for (int y = 0; y < h; ++y) {
       for (int x = 0; x < w; ++x) {
         const double u = std::clamp(static_cast<double>(fine.at<float>(y + oy, x + ox)), 0.0, 1.0);
-        const double level = options_.scene_max_dn * std::pow(u, options_.scene_gamma) +
-                             options_.black_level_dn;
-        canvas.scene[static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x)] =
-            static_cast<std::int16_t>(std::lround(level));
+        const double level =
+            options_.scene_ambient_dn + options_.scene_max_dn * std::pow(u, options_.scene_gamma);
+        const size_t i = static_cast<size_t>(y) * static_cast<size_t>(w) + static_cast<size_t>(x);
+        canvas.scene[i] = clampToByte(level);
+        canvas.clean_background[i] = clampToByte(level + static_cast<double>(std::lround(options_.black_level_dn)));
+        const double sigma = std::sqrt(options_.read_noise_dn * options_.read_noise_dn +
+                                       options_.shot_noise_gain * level);
+        canvas.noise_sigma[i] = clampToByte(detail::kNoiseFixedPoint * sigma);
       }
     }
   }
@@ -127,7 +135,7 @@ Simulator::Simulator(Rig rig, GloveModel glove, ScenarioSpec spec, RenderOptions
     noise_pool_.resize(max_pixels * static_cast<size_t>(options_.noise_pool_frames));
     for (std::int8_t& v : noise_pool_)
       v = static_cast<std::int8_t>(
-          std::clamp(std::lround(options_.read_noise_dn * pool_rng.normal()), -127L, 127L));
+          std::clamp(std::lround(detail::kNoiseFixedPoint * pool_rng.normal()), -127L, 127L));
   }
 }
 
@@ -305,6 +313,11 @@ void Simulator::drawHalo(const Vec2& centre, double radius, double peak, CameraC
   }
 }
 
+double Simulator::discPeak(double blob_peak) const {
+  // The halo is part of the measured plateau, so the disc carries the rest.
+  return blob_peak * (1.0 - options_.halo_fraction);
+}
+
 void Simulator::finish(int index, CameraIndex camera, CameraCanvas& canvas, Image& image) {
   const int width = image.width_px;
   const bool noisy = !options_.noise_free && options_.shot_noise_gain > 0.0;
@@ -340,19 +353,16 @@ void Simulator::renderCamera(int index, CameraIndex camera, const FrameTruth& tr
   const size_t pixels = static_cast<size_t>(w) * static_cast<size_t>(h);
 
   // Background: static scene plus read noise from the pool at a random offset.
-  const std::int16_t* scene = canvas.scene.data();
+  const std::uint8_t* scene = canvas.scene.data();
   std::uint8_t* out = image.pixels.data();
   if (noise_pool_.empty()) {
-    for (size_t i = 0; i < pixels; ++i)
-      out[i] = static_cast<std::uint8_t>(std::clamp<int>(scene[i], 0, 255));
+    std::memcpy(out, canvas.clean_background.data(), pixels);
   } else {
     Random rng(hashKey(spec().seed, detail::kStreamNoiseOffset, static_cast<std::uint64_t>(index),
                        static_cast<std::uint64_t>(camera)));
     const std::int8_t* noise = noise_pool_.data() + rng.below(noise_pool_.size() - pixels + 1);
-    for (size_t i = 0; i < pixels; ++i) {
-      const int v = scene[i] + noise[i];
-      out[i] = static_cast<std::uint8_t>(v < 0 ? 0 : (v > 255 ? 255 : v));
-    }
+    detail::composeBackground(scene, canvas.noise_sigma.data(), noise,
+                              static_cast<int>(std::lround(options_.black_level_dn)), out, pixels);
   }
 
   // Markers, motion-blurred: the exposure is split into sub-steps along the image path.
@@ -381,7 +391,7 @@ void Simulator::renderCamera(int index, CameraIndex camera, const FrameTruth& tr
       if (truth.occluded[ci][static_cast<size_t>(m)]) continue;
       const auto ball = projectBall(camera, markers[static_cast<size_t>(m)], glove_.ball_diameter);
       if (!ball) continue;
-      drawDisc(ball->first, ball->second, options_.marker_peak_dn, weight, canvas, w, h);
+      drawDisc(ball->first, ball->second, discPeak(options_.marker_peak_dn), weight, canvas, w, h);
     }
   }
   for (int m = 0; m < kMarkerCount; ++m) {
@@ -393,8 +403,12 @@ void Simulator::renderCamera(int index, CameraIndex camera, const FrameTruth& tr
 
   clutter(index, camera, clutter_scratch_);
   for (const ClutterBlob& b : clutter_scratch_) {
-    drawDisc(b.centre_px, b.radius_px, b.peak_dn, 1.0, canvas, w, h);
-    if (b.static_reflection) drawHalo(b.centre_px, b.radius_px, b.peak_dn, canvas, w, h);
+    if (b.static_reflection) {
+      drawDisc(b.centre_px, b.radius_px, discPeak(b.peak_dn), 1.0, canvas, w, h);
+      drawHalo(b.centre_px, b.radius_px, b.peak_dn, canvas, w, h);
+    } else {
+      drawDisc(b.centre_px, b.radius_px, b.peak_dn, 1.0, canvas, w, h);
+    }
   }
   finish(index, camera, canvas, image);
 }

@@ -25,25 +25,28 @@ struct RenderOptions {
   bool noise_free = false;
 
   /// Marker plateau before noise and saturation (8-bit DN); noise pushes part of it to 255.
-  double marker_peak_dn = 247.0;
+  double marker_peak_dn = 249.0;
   /// Optical blur: the projected disc is convolved with a Gaussian of this sigma.
-  double blur_sigma_px = 0.55;
+  double blur_sigma_px = 0.7;
   /// Sub-samples per pixel side used to integrate the profile over the pixel area.
   int supersampling = 4;
   /// Faint halo around bright blobs: Gaussian of peak halo_fraction · blob peak and sigma
   /// halo_sigma_rel · blob radius.
-  double halo_fraction = 0.09;
+  double halo_fraction = 0.18;
   double halo_sigma_rel = 1.5;
 
   /// Shot noise variance per DN of signal (DN² / DN) and read noise sigma (DN).
-  double shot_noise_gain = 0.06;
-  double read_noise_dn = 0.9;
-  /// Offset added before clamping to 0..255; negative means dark areas read exactly 0.
+  double shot_noise_gain = 0.12;
+  double read_noise_dn = 0.6;
+  /// Offset added before clamping to 0..255 (rounded to whole DN); negative means dark areas
+  /// read exactly 0, as on the real sensor.
   double black_level_dn = -1.0;
-  /// Dim static scene (table, person): smooth random structure up to this level (DN).
-  double scene_max_dn = 34.0;
+  /// Dim static scene (table, person): uniform ambient level plus smooth random structure of
+  /// up to scene_max_dn.
+  double scene_ambient_dn = 1.5;
+  double scene_max_dn = 46.0;
   /// Exponent shaping the scene histogram: larger = darker, sparser structure.
-  double scene_gamma = 2.6;
+  double scene_gamma = 5.0;
   /// Scene structure size: the random field has this many cells across the image.
   int scene_cells = 14;
   /// Number of image-sized noise frames in the pool.
@@ -130,7 +133,12 @@ class Simulator {
     int x0, y0, x1, y1;  // inclusive
   };
   struct CameraCanvas {
-    std::vector<std::int16_t> scene;
+    /// Static scene without black level and noise.
+    std::vector<std::uint8_t> scene;
+    /// Scene with the black level applied, clamped: the whole background when noise_free.
+    std::vector<std::uint8_t> clean_background;
+    /// Per-pixel background noise sigma (read and shot noise of the scene), fixed point.
+    std::vector<std::uint8_t> noise_sigma;
     std::vector<float> signal;
     std::vector<Rect> dirty;
   };
@@ -142,6 +150,7 @@ class Simulator {
                 CameraCanvas& canvas, int width, int height);
   void drawHalo(const Vec2& centre, double radius, double peak, CameraCanvas& canvas, int width,
                 int height);
+  double discPeak(double blob_peak) const;
   void finish(int index, CameraIndex camera, CameraCanvas& canvas, Image& image);
   std::optional<std::pair<Vec2, double>> projectBall(CameraIndex camera, const Vec3& p_world,
                                                      double diameter) const;
