@@ -133,8 +133,8 @@ void resetComponents(SegmentScratch& s, std::size_t count) {
   for (auto* counts : {&s.area, &s.peak, &s.saturated}) counts->assign(count, 0);
   s.min_x.assign(count, std::numeric_limits<int>::max());
   s.max_x.assign(count, std::numeric_limits<int>::min());
-  // Runs arrive in row order, so a component's first run already holds its top and bottom rows
-  // are simply overwritten by each later run.
+  // Runs are visited in row order: a component's first run sets its top row, and each later
+  // run overwrites its bottom row.
   s.min_y.assign(count, 0);
   s.max_y.assign(count, 0);
 }
