@@ -88,10 +88,9 @@ Rig makeRig(const SimRigOptions& o) {
       const Vec3 sideways = Vec3::UnitZ().cross(out).normalized();
       position = o.workspace_centre + o.camera_distance * out +
                  side * 0.5 * o.near_parallel_baseline * sideways;
-      const Mat3 toe_in =
-          Eigen::AngleAxisd(side * degToRad(o.near_parallel_toe_in_deg), Vec3::UnitZ())
-              .toRotationMatrix();
-      R = toe_in * lookRotation(-out);
+      // Toe in within the plane of the baseline and the bisector, so the axes meet in front.
+      const double toe_in = degToRad(o.near_parallel_toe_in_deg);
+      R = lookRotation(-std::cos(toe_in) * out - side * std::sin(toe_in) * sideways);
     } else {
       const double spread = azimuthSpreadRad(degToRad(o.separation_deg), elevation);
       const double camera_azimuth = azimuth + side * 0.5 * spread;
