@@ -26,7 +26,8 @@ constexpr double kHaloExtentSigmas = 3.0;
 constexpr double kHalfPixelDiagonal = 0.7072;
 
 std::uint8_t clampToByte(double v) {
-  return static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+  // Rounds half up; cheaper than lround on the per-pixel path.
+  return static_cast<std::uint8_t>(std::clamp(v + 0.5, 0.0, 255.0));
 }
 
 }  // namespace
@@ -241,17 +242,33 @@ void Simulator::drawDisc(const Vec2& centre, double radius, double peak, double 
                          CameraCanvas& canvas, int width, int height) {
   const BlobProfileTable& profile = *profile_;
   const double support = profile.support(radius);
+  if (peak * weight <= 0.0) return;
   const int x0 = std::max(0, static_cast<int>(std::floor(centre.x() - support - 1.0)));
   const int y0 = std::max(0, static_cast<int>(std::floor(centre.y() - support - 1.0)));
   const int x1 = std::min(width - 1, static_cast<int>(std::ceil(centre.x() + support + 1.0)));
   const int y1 = std::min(height - 1, static_cast<int>(std::ceil(centre.y() + support + 1.0)));
   if (x0 > x1 || y0 > y1) return;
   canvas.dirty.push_back({x0, y0, x1, y1});
+  // This disc's radial profile, resampled once so the per-sample lookup is one-dimensional.
+  const double step = profile.distance_step_px;
+  const double empty_outside = support + kHalfPixelDiagonal;
+  // Sub-samples of a pixel reach half a pixel diagonal beyond its centre.
+  const size_t samples =
+      static_cast<size_t>(std::ceil((empty_outside + kHalfPixelDiagonal) / step)) + 2;
+  disc_profile_.resize(samples);
+  for (size_t k = 0; k < samples; ++k)
+    disc_profile_[k] = static_cast<float>(peak * weight * profile(radius, static_cast<double>(k) * step));
+  const float* table = disc_profile_.data();
+  const double inv_step = 1.0 / step;
+  auto at = [table, inv_step](double distance) {
+    const double u = distance * inv_step;
+    const auto k = static_cast<size_t>(u);
+    const double f = u - static_cast<double>(k);
+    return table[k] + f * (table[k + 1] - table[k]);
+  };
   const int n = options_.supersampling;
   const double inv_n = 1.0 / n;
-  const double scale = peak * weight;
   const double flat_inside = radius - 4.0 * profile.sigma_px - kHalfPixelDiagonal;
-  const double empty_outside = support + kHalfPixelDiagonal;
   for (int y = y0; y <= y1; ++y) {
     float* row = canvas.signal.data() + static_cast<std::ptrdiff_t>(y) * width;
     const double dy = y - centre.y();
@@ -261,7 +278,7 @@ void Simulator::drawDisc(const Vec2& centre, double radius, double peak, double 
       if (d >= empty_outside) continue;
       double value;
       if (d <= flat_inside) {
-        value = profile(radius, d);
+        value = at(d);
       } else {
         // Integrate over the pixel area: the profile varies within the pixel near the edge.
         double sum = 0.0;
@@ -269,12 +286,12 @@ void Simulator::drawDisc(const Vec2& centre, double radius, double peak, double 
           const double py = dy + (sy + 0.5) * inv_n - 0.5;
           for (int sx = 0; sx < n; ++sx) {
             const double px = dx + (sx + 0.5) * inv_n - 0.5;
-            sum += profile(radius, std::sqrt(px * px + py * py));
+            sum += at(std::sqrt(px * px + py * py));
           }
         }
         value = sum * inv_n * inv_n;
       }
-      row[x] += static_cast<float>(scale * value);
+      row[x] += static_cast<float>(value);
     }
   }
 }

@@ -167,6 +167,7 @@ class Simulator {
   std::vector<float> standard_normals_;
   std::vector<CameraCanvas> canvases_;
   std::vector<ClutterBlob> clutter_scratch_;
+  std::vector<float> disc_profile_;
 };
 
 }  // namespace fingertrack::sim
