@@ -85,7 +85,7 @@ Vec2 thresholdCentroid(const Image& image, const Vec2& centre, double window, in
 TEST(Simulator, NoiseFreeBlobCentroidIsWithinThreeHundredthsOfAPixelOfTruth) {
   const Rig rig = makeRig();
   RenderOptions options = cleanOptions();
-  // Neighbouring markers' halos overlap and pull centroids apart (up to ~0.1 px at 10 px, a
+  // Neighbouring markers' halos overlap and pull centroids apart (up to ~0.13 px at 10 px, a
   // physical effect the benchmark keeps); this test isolates the rendering of one blob.
   options.halo_fraction = 0.0;
   // A low threshold: the kink of max(I − t, 0) itself pixel-locks small blobs (0.04 px at 4 px

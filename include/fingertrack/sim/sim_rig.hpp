@@ -40,8 +40,8 @@ struct SimRigOptions {
   Violations validate() const;
 };
 
-/// Two-camera rig in the table frame; camera 0 is the one on the right of the bisector seen from
-/// the workspace (it becomes "left" in replay directories).
+/// Two-camera rig in the table frame. Camera 0 sits at the larger azimuth (the +y side for
+/// azimuth_deg = 0); replay directories call it "left".
 Rig makeRig(const SimRigOptions& options = {});
 
 }  // namespace fingertrack::sim
