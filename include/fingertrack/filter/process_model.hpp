@@ -21,10 +21,10 @@ struct ProcessModelOptions {
   /// White jerk on p0, m/s³/√Hz (= m/s^2.5).
   double jerk_noise = 10.0;
   /// White angular acceleration of the base frame, rad/s²/√Hz (= rad/s^1.5).
-  double angular_acceleration_noise = 20.0;
+  double angular_acceleration_noise = 4.0;
   JointModel joint_model = JointModel::kConstantRate;
   /// kConstantRate: white joint angular acceleration, rad/s²/√Hz.
-  double joint_acceleration_noise = 120.0;
+  double joint_acceleration_noise = 10.0;
   /// kRandomWalk: white joint angular rate, rad/s/√Hz (= rad/s^0.5).
   double joint_rate_noise = 3.0;
 
