@@ -259,6 +259,14 @@ void backgroundRow(std::ostream& out, const std::string& name, const std::vector
   out << " |\n";
 }
 
+void tableHeader(std::ostream& out, const std::string& first_column, const std::vector<Summary>& all) {
+  out << "| " << first_column;
+  for (const Summary& s : all) out << " | " << s.label;
+  out << " |\n|---";
+  for (size_t i = 0; i < all.size(); ++i) out << "|---";
+  out << "|\n";
+}
+
 }  // namespace
 
 void writeRealismReport(const RealismOptions& options, std::ostream& out) {
@@ -313,11 +321,8 @@ void writeRealismReport(const RealismOptions& options, std::ostream& out) {
   }
 
   const std::vector<Summary> all{dark, lit, sim};
-  out << "### Background (pixels more than 40 px from any blob, overlay masked)\n\n| statistic";
-  for (const Summary& s : all) out << " | " << s.label;
-  out << " |\n|---";
-  for (size_t i = 0; i < all.size(); ++i) out << "|---";
-  out << "|\n";
+  out << "### Background (pixels more than 40 px from any blob, overlay masked)\n\n";
+  tableHeader(out, "statistic", all);
   out << "| images measured";
   for (const Summary& s : all) out << " | " << s.frames;
   out << " |\n";
@@ -349,11 +354,7 @@ void writeRealismReport(const RealismOptions& options, std::ostream& out) {
   }, 3);
 
   out << "\n### Blob (medians over isolated blobs; R = radius where the profile crosses half of 255)\n\n";
-  out << "| statistic";
-  for (const Summary& s : all) out << " | " << s.label;
-  out << " |\n|---";
-  for (size_t i = 0; i < all.size(); ++i) out << "|---";
-  out << "|\n";
+  tableHeader(out, "statistic", all);
   auto blobRow = [&](const std::string& name, auto get, int decimals) {
     out << "| " << name;
     for (const Summary& s : all) out << " | " << blobMedian(s, get, decimals);
@@ -373,11 +374,8 @@ void writeRealismReport(const RealismOptions& options, std::ostream& out) {
   blobRow("halo at 3 R (DN)", [](const BlobStats& b) { return b.halo[2]; }, 1);
   blobRow("halo extent: first r/R with profile < 2 DN", [](const BlobStats& b) { return b.halo_extent_rel; }, 2);
 
-  out << "\n### Radial profile (mean grey of the median blob per r/R bin)\n\n| r/R";
-  for (const Summary& s : all) out << " | " << s.label;
-  out << " |\n|---";
-  for (size_t i = 0; i < all.size(); ++i) out << "|---";
-  out << "|\n";
+  out << "\n### Radial profile (per r/R bin: median over blobs of the mean grey in the bin)\n\n";
+  tableHeader(out, "r/R", all);
   for (int bin = 0; bin < kProfileBins; ++bin) {
     out << "| " << fmt(bin * kProfileBinRel, 2) << "–" << fmt((bin + 1) * kProfileBinRel, 2);
     for (const Summary& s : all) {
