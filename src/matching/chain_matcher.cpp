@@ -133,17 +133,28 @@ enum class SearchMode {
   /// Two or three markers, each inside the gate of its valid predicted marker.
   kPriorPartial,
   /// Exactly the markers of `required` (three consecutive), identified by link lengths alone.
-  kUnambiguousTriple,
+  kTriple,
 };
+
+constexpr std::array<bool, kMarkerCount> kAllMarkers{true, true, true, true};
 
 struct Chain {
   std::array<int, kMarkerCount> candidate{-1, -1, -1, -1};
   int found = 0;
-  double cost = kInfiniteCost;
+  double cost = 0.0;
+  /// marker_reward · found − cost: what the search maximises.
+  double score = -kInfiniteCost;
 };
 
-/// Depth-first search over the markers p0..p3 with branch and bound on the cost (every term is
-/// non-negative, so a partial cost above the best complete one cannot win).
+/// Asks for the best chain that puts `marker` farther than `distance` from `position`.
+struct Exclusion {
+  int marker = -1;
+  Vec3 position = Vec3::Zero();
+  double distance = 0.0;
+};
+
+/// Depth-first search over the markers p0..p3 with branch and bound: every cost term is
+/// non-negative, so reward · (markers still possible) − cost bounds the score of any extension.
 class ChainSearch {
  public:
   ChainSearch(const GloveModel& glove, std::span<const StereoCandidate> candidates,
@@ -152,45 +163,61 @@ class ChainSearch {
       : glove_(glove), candidates_(candidates), options_(options), prior_(prior),
         scratch_(scratch) {}
 
-  Chain run(SearchMode mode, std::array<bool, kMarkerCount> required = {true, true, true, true}) {
+  /// The best chain of `mode` scoring above `score_floor`; found == 0 when there is none.
+  Chain run(SearchMode mode, const std::array<bool, kMarkerCount>& required = kAllMarkers,
+            double score_floor = -kInfiniteCost, const Exclusion* exclusion = nullptr,
+            const Chain* different_from = nullptr) {
     mode_ = mode;
     required_ = required;
+    exclusion_ = exclusion;
+    different_from_ = different_from;
     best_ = Chain{};
-    best_.found = 0;
+    best_.score = score_floor;
     Chain current;
-    current.cost = 0.0;
     extend(0, current);
     return best_;
   }
 
  private:
-  bool gated(int marker) const { return prior_ != nullptr && prior_->valid[static_cast<size_t>(marker)]; }
+  bool gated(int marker) const {
+    return prior_ != nullptr && prior_->valid[static_cast<size_t>(marker)];
+  }
 
   bool mayBeBetter(const Chain& current, int next_marker) const {
     const int reachable = current.found + (kMarkerCount - next_marker);
-    if (reachable != best_.found) return reachable > best_.found;
-    return current.cost < best_.cost;
+    return options_.marker_reward * reachable - current.cost > best_.score;
   }
 
-  bool skipAllowed(int marker) const {
+  bool excluded(int marker) const { return exclusion_ != nullptr && exclusion_->marker == marker; }
+
+  bool mustSkip(int marker) const {
     switch (mode_) {
       case SearchMode::kFull: return false;
-      case SearchMode::kPriorPartial: return true;
-      case SearchMode::kUnambiguousTriple: return !required_[static_cast<size_t>(marker)];
+      case SearchMode::kPriorPartial: return !gated(marker);
+      case SearchMode::kTriple: return !required_[static_cast<size_t>(marker)];
     }
     return false;
+  }
+
+  bool maySkip(int marker) const {
+    return mode_ != SearchMode::kFull && !excluded(marker) &&
+           (mode_ == SearchMode::kPriorPartial || !required_[static_cast<size_t>(marker)]);
   }
 
   /// Cost of `candidate` as `marker` given the markers chosen before it, or +∞ if it breaks a
   /// hard limit.
   double placementCost(const Chain& current, int marker, int candidate) const {
     const StereoCandidate& placed = candidates_[static_cast<size_t>(candidate)];
-    double cost = square(placed.reprojection_rms_px / options_.reprojection_scale_px);
+    if (excluded(marker) &&
+        (placed.p_world - exclusion_->position).norm() <= exclusion_->distance) {
+      return kInfiniteCost;
+    }
+    double cost = square(placed.reprojection_rms_px / options_.reprojection_sigma_px);
     if (gated(marker)) {
       const double distance =
           (placed.p_world - prior_->positions[static_cast<size_t>(marker)]).norm();
       if (distance > options_.prior_gate) return kInfiniteCost;
-      cost += square(distance / options_.prior_gate);
+      cost += square(distance / options_.prior_sigma);
     }
     for (int earlier = 0; earlier < marker; ++earlier) {
       const int other = current.candidate[static_cast<size_t>(earlier)];
@@ -201,7 +228,7 @@ class ChainSearch {
       if (earlier == marker - 1) {
         const double residual = distance - glove_.link_lengths[static_cast<size_t>(earlier)];
         if (std::abs(residual) > options_.length_tolerance) return kInfiniteCost;
-        cost += square(residual / options_.length_tolerance);
+        cost += square(residual / options_.length_sigma);
       } else if (!withinReach(earlier, marker, distance)) {
         return kInfiniteCost;
       }
@@ -242,10 +269,7 @@ class ChainSearch {
       finish(current);
       return;
     }
-    const bool must_skip = mode_ == SearchMode::kUnambiguousTriple
-                               ? !required_[static_cast<size_t>(marker)]
-                               : mode_ == SearchMode::kPriorPartial && !gated(marker);
-    if (!must_skip) {
+    if (!mustSkip(marker)) {
       const int previous = marker > 0 ? current.candidate[static_cast<size_t>(marker) - 1] : -1;
       if (gated(marker)) {
         for (const int candidate : scratch_.gated[static_cast<size_t>(marker)]) {
@@ -264,7 +288,7 @@ class ChainSearch {
         }
       }
     }
-    if (skipAllowed(marker) && mayBeBetter(current, marker + 1)) extend(marker + 1, current);
+    if (maySkip(marker) && mayBeBetter(current, marker + 1)) extend(marker + 1, current);
   }
 
   void finish(const Chain& current) {
@@ -279,13 +303,16 @@ class ChainSearch {
       case SearchMode::kPriorPartial:
         if (current.found < options_.min_partial_markers || current.found == kMarkerCount) return;
         break;
-      case SearchMode::kUnambiguousTriple:
-        if (!unambiguousTriple(current)) return;
+      case SearchMode::kTriple:
+        if (current.found != 3) return;
         break;
     }
-    if (current.found > best_.found || (current.found == best_.found && cost < best_.cost)) {
+    if (different_from_ != nullptr && sameIdentities(current, *different_from_)) return;
+    const double score = options_.marker_reward * current.found - cost;
+    if (score > best_.score) {
       best_ = current;
       best_.cost = cost;
+      best_.score = score;
     }
   }
 
@@ -301,10 +328,14 @@ class ChainSearch {
       directions[static_cast<size_t>(link)] =
           (position(chain, link + 1) - position(chain, link)).normalized();
     }
+    // |u × v| is the sine of a turn. Opposite turns are allowed while the smaller one (its
+    // component against the larger) stays below the tolerance: a straight finger's turns are
+    // noise with random signs.
     const Vec3 turn_first = directions[0].cross(directions[1]);
     const Vec3 turn_second = directions[1].cross(directions[2]);
     const double larger_turn = std::max(turn_first.norm(), turn_second.norm());
-    const double opposite_turn = larger_turn > 0.0 ? -turn_first.dot(turn_second) / larger_turn : 0.0;
+    const double opposite_turn =
+        larger_turn > 0.0 ? -turn_first.dot(turn_second) / larger_turn : 0.0;
     if (opposite_turn > std::sin(options_.convexity_tolerance)) return kInfiniteCost;
     const double min_cos_bend = std::cos(options_.max_bend);
     if (directions[0].dot(directions[1]) < min_cos_bend ||
@@ -327,25 +358,46 @@ class ChainSearch {
       planarity = std::max(planarity, std::abs(normal.dot(position(chain, marker) - centroid)));
     }
     if (!(planarity <= options_.planarity_tolerance)) return kInfiniteCost;
-    return square(planarity / options_.planarity_tolerance);
+    return square(planarity / options_.planarity_sigma);
   }
 
-  /// Three consecutive markers whose two distances fit no other reading (other start marker,
-  /// or the reverse direction).
+  /// Same markers present, each within ambiguity_distance of its counterpart.
+  bool sameIdentities(const Chain& x, const Chain& y) const {
+    for (int marker = 0; marker < kMarkerCount; ++marker) {
+      const int in_x = x.candidate[static_cast<size_t>(marker)];
+      const int in_y = y.candidate[static_cast<size_t>(marker)];
+      if ((in_x >= 0) != (in_y >= 0)) return false;
+      if (in_x >= 0 && (position(x, marker) - position(y, marker)).norm() >
+                           options_.ambiguity_distance) {
+        return false;
+      }
+    }
+    return true;
+  }
+
+ public:
+  /// Three consecutive markers that no other path through the same three points fits: another
+  /// middle point, the reverse direction or the other three-marker pattern. (For a nearly
+  /// straight tip, |p1 − p3| is close to the first link, so p3 → p1 → p2 fits p0 → p1 → p2.)
   bool unambiguousTriple(const Chain& chain) const {
     if (chain.found != 3) return false;
     const int first = chain.candidate[0] >= 0 ? 0 : 1;
-    const double d1 = (position(chain, first + 1) - position(chain, first)).norm();
-    const double d2 = (position(chain, first + 2) - position(chain, first + 1)).norm();
+    const std::array<Vec3, 3> points{position(chain, first), position(chain, first + 1),
+                                     position(chain, first + 2)};
     const double tolerance = options_.length_tolerance;
     int readings = 0;
-    for (int first_link = 0; first_link + 1 < kLinkCount; ++first_link) {
-      readings += fitsLinks(glove_, tolerance, first_link, d1, d2) ? 1 : 0;
-      readings += fitsLinks(glove_, tolerance, first_link, d2, d1) ? 1 : 0;
+    for (size_t middle = 0; middle < 3; ++middle) {
+      const double d1 = (points[(middle + 1) % 3] - points[middle]).norm();
+      const double d2 = (points[(middle + 2) % 3] - points[middle]).norm();
+      for (int first_link = 0; first_link + 1 < kLinkCount; ++first_link) {
+        readings += fitsLinks(glove_, tolerance, first_link, d1, d2) ? 1 : 0;
+        readings += fitsLinks(glove_, tolerance, first_link, d2, d1) ? 1 : 0;
+      }
     }
     return readings == 1;
   }
 
+ private:
   static double square(double x) { return x * x; }
 
   const GloveModel& glove_;
@@ -354,9 +406,35 @@ class ChainSearch {
   const MarkerPrior* prior_;
   const MatcherScratch& scratch_;
   SearchMode mode_ = SearchMode::kFull;
-  std::array<bool, kMarkerCount> required_{true, true, true, true};
+  std::array<bool, kMarkerCount> required_ = kAllMarkers;
+  const Exclusion* exclusion_ = nullptr;
+  const Chain* different_from_ = nullptr;
   Chain best_;
 };
+
+/// Drops from `best` every marker that another chain of the same search, scoring within
+/// ambiguity_margin of it, puts more than ambiguity_distance away: an identity the data do not
+/// settle is left unreported rather than guessed.
+void dropAmbiguousMarkers(ChainSearch& search, SearchMode mode,
+                          std::span<const StereoCandidate> candidates,
+                          const MatcherOptions& options, Chain& best) {
+  std::array<bool, kMarkerCount> ambiguous{};
+  for (int marker = 0; marker < kMarkerCount; ++marker) {
+    const int index = best.candidate[static_cast<size_t>(marker)];
+    if (index < 0) continue;
+    const Exclusion exclusion{marker, candidates[static_cast<size_t>(index)].p_world,
+                              options.ambiguity_distance};
+    const Chain rival =
+        search.run(mode, kAllMarkers, best.score - options.ambiguity_margin, &exclusion);
+    ambiguous[static_cast<size_t>(marker)] = rival.found > 0;
+  }
+  for (int marker = 0; marker < kMarkerCount; ++marker) {
+    if (ambiguous[static_cast<size_t>(marker)]) {
+      best.candidate[static_cast<size_t>(marker)] = -1;
+      --best.found;
+    }
+  }
+}
 
 void gateByPrior(std::span<const StereoCandidate> candidates, const MarkerPrior& prior,
                  const MatcherOptions& options, MatcherScratch& scratch) {
@@ -398,8 +476,14 @@ Violations MatcherOptions::validate() const {
       .positive("planarity_tolerance", planarity_tolerance)
       .inRange("convexity_tolerance", convexity_tolerance, 0.0, kPi / 2)
       .inRange("max_bend", max_bend, 0.0, kPi)
+      .positive("length_sigma", length_sigma)
+      .positive("planarity_sigma", planarity_sigma)
       .positive("prior_gate", prior_gate)
-      .positive("reprojection_scale_px", reprojection_scale_px)
+      .positive("prior_sigma", prior_sigma)
+      .positive("reprojection_sigma_px", reprojection_sigma_px)
+      .nonNegative("marker_reward", marker_reward)
+      .nonNegative("ambiguity_margin", ambiguity_margin)
+      .nonNegative("ambiguity_distance", ambiguity_distance)
       .inRange("min_partial_markers", min_partial_markers, 2, 3);
   return checks.take();
 }
@@ -433,22 +517,40 @@ ChainMatch matchChain(const GloveModel& glove, std::span<const StereoCandidate> 
   }
 
   ChainSearch search(glove, candidates, options, has_prior ? &gating_prior : nullptr, scratch);
-  Chain best = search.run(SearchMode::kFull);
+  constexpr std::array<std::array<bool, kMarkerCount>, 2> kTriplePatterns{
+      std::array<bool, kMarkerCount>{true, true, true, false},
+      std::array<bool, kMarkerCount>{false, true, true, true}};
+  SearchMode mode = SearchMode::kFull;
+  Chain best = search.run(mode);
   if (best.found < kMarkerCount) {
     if (has_prior) {
-      best = search.run(SearchMode::kPriorPartial);
+      mode = SearchMode::kPriorPartial;
+      best = search.run(mode);
     } else {
-      const Chain base_side = search.run(SearchMode::kUnambiguousTriple, {true, true, true, false});
-      const Chain tip_side = search.run(SearchMode::kUnambiguousTriple, {false, true, true, true});
-      best = tip_side.found > base_side.found ||
-                     (tip_side.found == base_side.found && tip_side.cost < base_side.cost)
-                 ? tip_side
-                 : base_side;
+      // Without a prior a triple is reported only when its lengths fit one reading and no other
+      // triple (any pattern, any reading) comes within the ambiguity margin of it.
+      const Chain base_side = search.run(SearchMode::kTriple, kTriplePatterns[0]);
+      const Chain tip_side = search.run(SearchMode::kTriple, kTriplePatterns[1]);
+      best = tip_side.score > base_side.score ? tip_side : base_side;
+      if (best.found == 0 || !search.unambiguousTriple(best)) return ChainMatch{};
+      mode = SearchMode::kTriple;
+      for (const std::array<bool, kMarkerCount>& pattern : kTriplePatterns) {
+        if (search.run(SearchMode::kTriple, pattern, best.score - options.ambiguity_margin,
+                       nullptr, &best)
+                .found > 0) {
+          return ChainMatch{};
+        }
+      }
     }
   }
+  // A triple has already been checked against every rival as a whole.
+  if (best.found > 0 && mode != SearchMode::kTriple) {
+    dropAmbiguousMarkers(search, mode, candidates, options, best);
+  }
+  const int fewest = has_prior ? options.min_partial_markers : kLinkCount;
+  if (best.found < std::max(fewest, 1)) return ChainMatch{};
 
   ChainMatch match;
-  if (best.found == 0) return match;
   match.candidate = best.candidate;
   match.cost = best.cost;
   for (int marker = 0; marker < kMarkerCount; ++marker) {

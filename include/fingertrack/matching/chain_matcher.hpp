@@ -19,6 +19,7 @@
 namespace fingertrack {
 
 struct MatcherOptions {
+  // Hard limits: a chain breaking one is not considered.
   /// |distance − link length| allowed per link, metres.
   double length_tolerance = 0.0025;
   /// Largest distance of a marker from the best-fit plane of the four, metres.
@@ -30,8 +31,20 @@ struct MatcherOptions {
   double max_bend = degToRad(120.0);
   /// With a prior: a candidate farther than this from a valid predicted marker is not that marker.
   double prior_gate = 0.015;
-  /// Reprojection RMS that counts as one unit of cost, pixels.
-  double reprojection_scale_px = 1.0;
+
+  // Scores: the cost of a chain is the sum of its squared residuals divided by these (expected
+  // spreads of a true chain), see docs/matching.md.
+  double length_sigma = 0.0007;
+  double planarity_sigma = 0.0007;
+  double prior_sigma = 0.002;
+  double reprojection_sigma_px = 0.3;
+  /// Score of one identified marker in a partial chain: a marker is added only if it costs less.
+  double marker_reward = 16.0;
+  /// A marker is left unidentified when another chain scoring within ambiguity_margin of the
+  /// best puts it more than ambiguity_distance (metres) elsewhere.
+  double ambiguity_margin = 1.0;
+  double ambiguity_distance = 0.005;
+
   /// Fewest markers a partial chain may report with a prior (2..3); without a prior only three
   /// consecutive markers whose link lengths identify them unambiguously are reported.
   int min_partial_markers = 2;
@@ -50,8 +63,8 @@ struct ChainMatch {
   std::array<int, kMarkerCount> candidate{-1, -1, -1, -1};
   /// World positions of the identified markers (zero where not identified).
   MarkerSet positions{Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
-  /// Sum of squared normalised residuals of the chosen chain (lower is better): link lengths,
-  /// planarity, reprojection and prior distance; docs/matching.md lists the terms.
+  /// Sum of squared normalised residuals of the chain the markers were taken from (lower is
+  /// better): link lengths, planarity, reprojection and prior distance (docs/matching.md).
   double cost = 0.0;
 
   int foundCount() const;

@@ -1,0 +1,1 @@
+ft_add_library(ft_stereo SOURCES epipolar.cpp DEPS ft_camera)
