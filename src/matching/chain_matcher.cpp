@@ -49,8 +49,10 @@ void buildNeighbourGraph(const GloveModel& glove, std::span<const StereoCandidat
   const double cell_size =
       *std::max_element(glove.link_lengths.begin(), glove.link_lengths.end()) + tolerance;
 
+  // A glove without positive finite links has no neighbours (validate() rejects it upstream).
+  const bool valid_cells = std::isfinite(cell_size) && cell_size > 0.0;
   scratch.cells.clear();
-  for (int i = 0; i < count; ++i) {
+  for (int i = 0; i < count && valid_cells; ++i) {
     if (!scratch.usable[static_cast<size_t>(i)]) continue;
     const Vec3& p = candidates[static_cast<size_t>(i)].p_world;
     scratch.cells.emplace_back(cellKey(cellCoordinate(p.x(), cell_size),
@@ -64,7 +66,7 @@ void buildNeighbourGraph(const GloveModel& glove, std::span<const StereoCandidat
   const auto key_less = [](const std::pair<std::int64_t, int>& cell, std::int64_t key) {
     return cell.first < key;
   };
-  for (int i = 0; i < count; ++i) {
+  for (int i = 0; i < count && valid_cells; ++i) {
     if (!scratch.usable[static_cast<size_t>(i)]) continue;
     const Vec3& p = candidates[static_cast<size_t>(i)].p_world;
     const std::int64_t ix = cellCoordinate(p.x(), cell_size);
@@ -121,7 +123,7 @@ std::span<const int> linkNeighbours(const MatcherScratch& scratch, int link, int
   return std::span<const int>(targets).subspan(begin, end - begin);
 }
 
-/// The reading of a 3-point chain (start marker, direction) its two distances fit.
+/// Whether d1, d2 fit the links first_link and first_link + 1 (one reading of three points).
 bool fitsLinks(const GloveModel& glove, double tolerance, int first_link, double d1, double d2) {
   return std::abs(d1 - glove.link_lengths[static_cast<size_t>(first_link)]) <= tolerance &&
          std::abs(d2 - glove.link_lengths[static_cast<size_t>(first_link) + 1]) <= tolerance;

@@ -361,6 +361,14 @@ std::vector<Vec3> withNoise(const MarkerSet& markers, double sigma, std::mt19937
   return points;
 }
 
+/// Markers of a finger flexed by α, β at the world origin, base frame aligned with the world.
+MarkerSet flexedMarkers(const GloveModel& glove, double alpha_deg, double beta_deg) {
+  ChainPose pose;
+  pose.alpha = degToRad(alpha_deg);
+  pose.beta = degToRad(beta_deg);
+  return markerPositions(glove, pose);
+}
+
 /// Marker m is candidate m.
 constexpr std::array<int, kMarkerCount> kInOrder{0, 1, 2, 3};
 
@@ -496,14 +504,11 @@ TEST(ChainMatcher, AMirroredChainIsNeverMixedWithTheRealOne) {
 TEST(ChainMatcher, ConcaveOrNonPlanarChainsAreNotFullChains) {
   const GloveModel glove;
   MatcherScratch scratch;
-  ChainPose pose;
-  pose.alpha = degToRad(40.0);
-  pose.beta = degToRad(-30.0);  // bent back at the last joint: the polygon is not convex
-  const MarkerSet zigzag = markerPositions(glove, pose);
+  // Bent back at the last joint: the polygon is not convex.
+  const MarkerSet zigzag = flexedMarkers(glove, 40.0, -30.0);
   EXPECT_FALSE(matchChain(glove, candidatesAt(zigzag), {}, std::nullopt, scratch).full());
 
-  pose.beta = degToRad(25.0);
-  MarkerSet twisted = markerPositions(glove, pose);
+  MarkerSet twisted = flexedMarkers(glove, 40.0, 25.0);
   // The last link turned 45° out of the finger plane: every link length is still exact.
   const Vec3 in_plane = (twisted[3] - twisted[2]).normalized();
   twisted[3] = twisted[2] + glove.link_lengths[2] * (std::cos(kPi / 4) * in_plane +
@@ -512,9 +517,8 @@ TEST(ChainMatcher, ConcaveOrNonPlanarChainsAreNotFullChains) {
 
   // A straight finger with noise is accepted (its turns have random signs).
   std::mt19937_64 rng(29);
-  pose.alpha = pose.beta = 0.0;
   for (int trial = 0; trial < 100; ++trial) {
-    const std::vector<Vec3> straight = withNoise(markerPositions(glove, pose), 0.0003, rng);
+    const std::vector<Vec3> straight = withNoise(flexedMarkers(glove, 0.0, 0.0), 0.0003, rng);
     EXPECT_EQ(matchChain(glove, candidatesAt(straight), {}, std::nullopt, scratch).candidate,
               kInOrder);
   }
@@ -523,10 +527,7 @@ TEST(ChainMatcher, ConcaveOrNonPlanarChainsAreNotFullChains) {
 TEST(ChainMatcher, ABlobIsUsedAtMostOnce) {
   const GloveModel glove;
   MatcherScratch scratch;
-  ChainPose pose;
-  pose.alpha = degToRad(30.0);
-  pose.beta = degToRad(20.0);
-  const MarkerSet truth = markerPositions(glove, pose);
+  const MarkerSet truth = flexedMarkers(glove, 30.0, 20.0);
   std::vector<Vec3> points(truth.begin(), truth.end());
   points[3] += Vec3(0.0006, -0.0004, 0.0);  // the real tip, slightly noisy
   points.push_back(truth[3]);              // a perfect tip made from p2's blob of camera a
@@ -547,10 +548,7 @@ TEST(ChainMatcher, AmbiguousTriplesNeedAPrior) {
   GloveModel glove;
   glove.link_lengths = {0.044, 0.024, 0.022};
   MatcherScratch scratch;
-  ChainPose pose;
-  pose.alpha = degToRad(35.0);
-  pose.beta = degToRad(25.0);
-  const MarkerSet truth = markerPositions(glove, pose);
+  const MarkerSet truth = flexedMarkers(glove, 35.0, 25.0);
   const std::vector<Vec3> tip_side{truth[1], truth[2], truth[3]};
   const ChainMatch dbg = matchChain(glove, candidatesAt(tip_side), {}, std::nullopt, scratch);
   std::cout << dbg.candidate[0] << dbg.candidate[1] << dbg.candidate[2] << dbg.candidate[3] << "\n";
@@ -570,10 +568,7 @@ TEST(ChainMatcher, AmbiguousTriplesNeedAPrior) {
 TEST(ChainMatcher, APriorGatesCandidatesAndPartialIdentitiesNeedIt) {
   const GloveModel glove;
   MatcherScratch scratch;
-  ChainPose pose;
-  pose.alpha = degToRad(50.0);
-  pose.beta = degToRad(33.0);
-  const MarkerSet truth = markerPositions(glove, pose);
+  const MarkerSet truth = flexedMarkers(glove, 50.0, 33.0);
   const std::vector<StereoCandidate> candidates = candidatesAt(truth);
   MarkerPrior far_prior;
   for (size_t m = 0; m < kMarkerCount; ++m) {

@@ -35,6 +35,13 @@ ImagePoint fromNormalized(const Rig& rig, CameraIndex camera, const Vec3& p_worl
   return {rig.camera(camera).model.normalizedToPixel(normalized), normalized};
 }
 
+Rig threeCameraRig() {
+  SyntheticRigSpec spec;
+  spec.camera_count = 3;
+  spec.separation_deg = 60.0;
+  return makeSyntheticRig(spec);
+}
+
 Vec3 randomVisiblePoint(const Rig& rig, std::mt19937_64& rng) {
   for (;;) {
     const Vec3 p = uniformInBox(rng, kWorkspaceHalfExtent);
@@ -116,10 +123,7 @@ TEST(Triangulate, PixelNoiseErrorMatchesFirstOrderPrediction) {
 }
 
 TEST(Triangulate, ThreeCamerasAreExactAndTheRmsCoversAllViews) {
-  SyntheticRigSpec spec;
-  spec.camera_count = 3;
-  spec.separation_deg = 60.0;
-  const Rig rig = makeSyntheticRig(spec);
+  const Rig rig = threeCameraRig();
   std::mt19937_64 rng(13);
   for (int trial = 0; trial < 100; ++trial) {
     const Vec3 truth = randomVisiblePoint(rig, rng);
@@ -301,10 +305,7 @@ TEST(FindStereoCandidates, ReprojectionLimitDropsPairsThatOnlyJustFitTheBand) {
 }
 
 TEST(FindStereoCandidates, WorksForAnyPairOfCamerasAndReusesTheOutputVector) {
-  SyntheticRigSpec spec;
-  spec.camera_count = 3;
-  spec.separation_deg = 60.0;
-  const Rig rig = makeSyntheticRig(spec);
+  const Rig rig = threeCameraRig();
   std::mt19937_64 rng(16);
   std::vector<Vec3> truths;
   for (int i = 0; i < 6; ++i) truths.push_back(randomVisiblePoint(rig, rng));
