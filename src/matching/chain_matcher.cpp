@@ -62,31 +62,34 @@ void buildNeighbourGraph(const GloveModel& glove, std::span<const StereoCandidat
   }
   std::sort(scratch.cells.begin(), scratch.cells.end());
 
+  // Each pair once: its own (x, y) column with the later sorted position, and the half of the
+  // neighbouring columns with dx > 0 or dx = 0, dy > 0. z is the least significant part of the
+  // key, so the three z cells of a column are one key range; visiting the candidates in key
+  // order, each column's range start only moves forward, so the sweep is linear after the sort.
+  constexpr std::array<std::array<std::int64_t, 2>, 5> kHalfStencil{
+      {{0, 0}, {0, 1}, {1, -1}, {1, 0}, {1, 1}}};
+  std::array<size_t, kHalfStencil.size()> range_start{};
   scratch.edges.clear();
-  const auto key_less = [](const std::pair<std::int64_t, int>& cell, std::int64_t key) {
-    return cell.first < key;
-  };
-  for (int i = 0; i < count && valid_cells; ++i) {
-    if (!scratch.usable[static_cast<size_t>(i)]) continue;
+  const size_t cell_count = scratch.cells.size();
+  for (size_t sorted = 0; sorted < cell_count; ++sorted) {
+    const int i = scratch.cells[sorted].second;
     const Vec3& p = candidates[static_cast<size_t>(i)].p_world;
     const std::int64_t ix = cellCoordinate(p.x(), cell_size);
     const std::int64_t iy = cellCoordinate(p.y(), cell_size);
     const std::int64_t iz = cellCoordinate(p.z(), cell_size);
-    for (std::int64_t dx = -1; dx <= 1; ++dx) {
-      for (std::int64_t dy = -1; dy <= 1; ++dy) {
-        // z is the least significant part of the key: the three z cells are one key range.
-        const std::int64_t first_key = cellKey(ix + dx, iy + dy, iz - 1);
-        const std::int64_t last_key = cellKey(ix + dx, iy + dy, iz + 1);
-        for (auto it = std::lower_bound(scratch.cells.begin(), scratch.cells.end(), first_key,
-                                        key_less);
-             it != scratch.cells.end() && it->first <= last_key; ++it) {
-          const int j = it->second;
-          if (j <= i) continue;
-          const double distance = (candidates[static_cast<size_t>(j)].p_world - p).norm();
-          for (int link = 0; link < kLinkCount; ++link) {
-            if (std::abs(distance - glove.link_lengths[static_cast<size_t>(link)]) <= tolerance) {
-              scratch.edges.push_back({i, j, link});
-            }
+    for (size_t column = 0; column < kHalfStencil.size(); ++column) {
+      const auto [dx, dy] = kHalfStencil[column];
+      const std::int64_t first_key = cellKey(ix + dx, iy + dy, iz - 1);
+      const std::int64_t last_key = cellKey(ix + dx, iy + dy, iz + 1);
+      size_t& start = range_start[column];
+      while (start < cell_count && scratch.cells[start].first < first_key) ++start;
+      for (size_t other = column == 0 ? std::max(start, sorted + 1) : start;
+           other < cell_count && scratch.cells[other].first <= last_key; ++other) {
+        const int j = scratch.cells[other].second;
+        const double distance = (candidates[static_cast<size_t>(j)].p_world - p).norm();
+        for (int link = 0; link < kLinkCount; ++link) {
+          if (std::abs(distance - glove.link_lengths[static_cast<size_t>(link)]) <= tolerance) {
+            scratch.edges.push_back({i, j, link});
           }
         }
       }

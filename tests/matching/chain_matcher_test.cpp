@@ -623,6 +623,47 @@ TEST(ChainMatcher, IsAPureFunctionAndReusesItsScratch) {
   EXPECT_EQ(matchChain(glove, {}, {}, std::nullopt, scratch).foundCount(), 0);
 }
 
+TEST(ChainMatcher, NeighbourGraphHoldsEveryPairAtALinkLengthOnce) {
+  const GloveModel glove;
+  const MatcherOptions options;
+  std::mt19937_64 rng(33);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  MatcherScratch scratch;
+  for (int trial = 0; trial < 20; ++trial) {
+    // Dense clouds around the origin (cells of both signs), with repeated points and pairs
+    // placed at exactly a link length across cell borders.
+    std::vector<Vec3> points;
+    for (int i = 0; i < 300; ++i) points.push_back(uniformInBox(rng, Vec3(0.12, 0.12, 0.12)));
+    for (int i = 0; i < 30; ++i) {
+      const Vec3 direction = uniformInBox(rng, Vec3(1, 1, 1)).normalized();
+      const double length = glove.link_lengths[static_cast<size_t>(i % 3)];
+      points.push_back(points[static_cast<size_t>(i)] + length * direction);
+      points.push_back(points[static_cast<size_t>(i)]);
+    }
+    const std::vector<StereoCandidate> candidates = candidatesAt(points);
+    matchChain(glove, candidates, options, std::nullopt, scratch);
+
+    std::vector<std::array<int, 3>> expected;
+    for (size_t i = 0; i < points.size(); ++i) {
+      for (size_t j = i + 1; j < points.size(); ++j) {
+        for (int link = 0; link < 3; ++link) {
+          if (std::abs((points[i] - points[j]).norm() -
+                       glove.link_lengths[static_cast<size_t>(link)]) <= options.length_tolerance) {
+            expected.push_back({static_cast<int>(i), static_cast<int>(j), link});
+          }
+        }
+      }
+    }
+    std::vector<std::array<int, 3>> found;
+    for (const MatcherScratch::Edge& edge : scratch.edges) {
+      found.push_back({std::min(edge.from, edge.to), std::max(edge.from, edge.to), edge.link});
+    }
+    std::sort(found.begin(), found.end());
+    ASSERT_GT(expected.size(), 100u);
+    EXPECT_EQ(found, expected);
+  }
+}
+
 TEST(MatcherOptions, DefaultsAreValidAndBadValuesAreNamed) {
   EXPECT_TRUE(MatcherOptions{}.validate().empty());
   MatcherOptions options;
