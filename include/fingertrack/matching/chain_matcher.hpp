@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "fingertrack/model/glove.hpp"
@@ -72,7 +73,8 @@ struct ChainMatch {
   bool found(int marker) const { return candidate[static_cast<size_t>(marker)] >= 0; }
 };
 
-/// Reusable working memory of matchChain(); its contents mean nothing between calls.
+/// Reusable working memory of matchChain(). After a call it holds that call's neighbour graph;
+/// nothing in it carries over into the next call.
 struct MatcherScratch {
   struct Edge {
     int from = 0;
@@ -91,6 +93,11 @@ struct MatcherScratch {
   std::vector<char> usable;
 };
 
+/// The best chain among `candidates` (indices in the result refer to this span). Without a
+/// prior, or with no valid predicted marker, only full chains and unambiguous triples are
+/// reported; with one, partial chains of at least min_partial_markers gated markers too.
+/// Markers whose identity a near-equal rival contests are left at −1. `options` and `glove` are
+/// expected to have passed validate() at configuration time.
 ChainMatch matchChain(const GloveModel& glove, std::span<const StereoCandidate> candidates,
                       const MatcherOptions& options, const std::optional<MarkerPrior>& prior,
                       MatcherScratch& scratch);
