@@ -183,6 +183,27 @@ class ChainSearch {
     return best_;
   }
 
+  /// Three consecutive markers that no other path through the same three points fits: another
+  /// middle point, the reverse direction or the other three-marker pattern. (For a nearly
+  /// straight tip, |p1 − p3| is close to the first link, so p3 → p1 → p2 fits p0 → p1 → p2.)
+  bool unambiguousTriple(const Chain& chain) const {
+    if (chain.found != 3) return false;
+    const int first = chain.candidate[0] >= 0 ? 0 : 1;
+    const std::array<Vec3, 3> points{position(chain, first), position(chain, first + 1),
+                                     position(chain, first + 2)};
+    const double tolerance = options_.length_tolerance;
+    int readings = 0;
+    for (size_t middle = 0; middle < 3; ++middle) {
+      const double d1 = (points[(middle + 1) % 3] - points[middle]).norm();
+      const double d2 = (points[(middle + 2) % 3] - points[middle]).norm();
+      for (int first_link = 0; first_link + 1 < kLinkCount; ++first_link) {
+        readings += fitsLinks(glove_, tolerance, first_link, d1, d2) ? 1 : 0;
+        readings += fitsLinks(glove_, tolerance, first_link, d2, d1) ? 1 : 0;
+      }
+    }
+    return readings == 1;
+  }
+
  private:
   bool gated(int marker) const {
     return prior_ != nullptr && prior_->valid[static_cast<size_t>(marker)];
@@ -380,29 +401,6 @@ class ChainSearch {
     return true;
   }
 
- public:
-  /// Three consecutive markers that no other path through the same three points fits: another
-  /// middle point, the reverse direction or the other three-marker pattern. (For a nearly
-  /// straight tip, |p1 − p3| is close to the first link, so p3 → p1 → p2 fits p0 → p1 → p2.)
-  bool unambiguousTriple(const Chain& chain) const {
-    if (chain.found != 3) return false;
-    const int first = chain.candidate[0] >= 0 ? 0 : 1;
-    const std::array<Vec3, 3> points{position(chain, first), position(chain, first + 1),
-                                     position(chain, first + 2)};
-    const double tolerance = options_.length_tolerance;
-    int readings = 0;
-    for (size_t middle = 0; middle < 3; ++middle) {
-      const double d1 = (points[(middle + 1) % 3] - points[middle]).norm();
-      const double d2 = (points[(middle + 2) % 3] - points[middle]).norm();
-      for (int first_link = 0; first_link + 1 < kLinkCount; ++first_link) {
-        readings += fitsLinks(glove_, tolerance, first_link, d1, d2) ? 1 : 0;
-        readings += fitsLinks(glove_, tolerance, first_link, d2, d1) ? 1 : 0;
-      }
-    }
-    return readings == 1;
-  }
-
- private:
   static double square(double x) { return x * x; }
 
   const GloveModel& glove_;
