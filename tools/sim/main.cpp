@@ -1,5 +1,5 @@
-// fingertrack-sim: renders simulated scenarios into replay directories, lists the scenarios and
-// compares the simulator's look with real IR frames (docs/simulator.md, docs/realism.md).
+// fingertrack-sim: renders simulated scenarios into replay directories, plays them live through
+// the reconstruction pipeline, lists the scenarios and compares the simulator's look with real IR frames (docs/simulator.md, docs/realism.md).
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -10,6 +10,7 @@
 #include "fingertrack/core/input_error.hpp"
 #include "fingertrack/sim/replay_writer.hpp"
 #include "fingertrack/sim/simulator.hpp"
+#include "live.hpp"
 #include "realism.hpp"
 
 namespace {
@@ -77,6 +78,12 @@ int main(int argc, char** argv) {
   real->add_option("--real-dir", realism.real_dir, "directory with camera_N/image_M.jpg")->required();
   real->add_option("--frames", realism.sim_frames, "simulated frames to measure");
 
+  LiveOptions live_options;
+  CLI::App* live = app.add_subcommand("live", "play a scenario in real time through the reconstruction pipeline");
+  live->add_option("--scenario", live_options.scenario, "scenario name (default: chess)");
+  live->add_option("--seconds", live_options.seconds, "stop after this many seconds (default: run until Ctrl-C)")
+      ->check(CLI::NonNegativeNumber);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -100,6 +107,8 @@ int main(int argc, char** argv) {
     } else if (*stats) {
       Simulator simulator = makeSimulator(scenario, frames, seed);
       printStats(simulator);
+    } else if (*live) {
+      runLive(live_options);
     } else if (*real) {
       writeRealismReport(realism, std::cout);
     }
