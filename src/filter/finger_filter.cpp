@@ -207,21 +207,8 @@ int FingerFilter::updateMarkers(const MarkerSet& markers,
       ++counters_.markers_rejected;
     }
   }
-  if (group.members == 0) return 0;
-  StateVector correction;
-  const UpdateOutcome outcome = josephUpdate(P_, group.H, group.residual, group.R,
-                                             gates_.group[static_cast<size_t>(group.residual.size())],
-                                             correction);
-  if (!outcome.accepted) {
-    ++counters_.groups_rejected;
-    counters_.markers_rejected += group.members;
-    return 0;
-  }
-  if (!applyCorrection(correction)) return 0;
-  counters_.markers_accepted += group.members;
-  for (size_t i = 0; i < kMarkerCount; ++i) visible_[i] = visible_[i] || in_group[i];
-  markAccepted();
-  return group.members;
+  return commitGroup(group.H, group.residual, group.R, group.members, in_group,
+                     counters_.markers_accepted, counters_.markers_rejected);
 }
 
 int FingerFilter::updateImagePoints(std::span<const ImageObservation> points) noexcept {
@@ -251,21 +238,8 @@ int FingerFilter::updateImagePoints(std::span<const ImageObservation> points) no
       ++counters_.image_points_rejected;
     }
   }
-  if (group.members == 0) return 0;
-  StateVector correction;
-  const UpdateOutcome outcome = josephUpdate(P_, group.H, group.residual, group.R,
-                                             gates_.group[static_cast<size_t>(group.residual.size())],
-                                             correction);
-  if (!outcome.accepted) {
-    ++counters_.groups_rejected;
-    counters_.image_points_rejected += group.members;
-    return 0;
-  }
-  if (!applyCorrection(correction)) return 0;
-  counters_.image_points_accepted += group.members;
-  for (size_t i = 0; i < kMarkerCount; ++i) visible_[i] = visible_[i] || in_group[i];
-  markAccepted();
-  return group.members;
+  return commitGroup(group.H, group.residual, group.R, group.members, in_group,
+                     counters_.image_points_accepted, counters_.image_points_rejected);
 }
 
 bool FingerFilter::updateJointConstraint() noexcept {
@@ -351,6 +325,26 @@ FilterOutput FingerFilter::output() const noexcept {
       chainPose(propagateState(x_, options_.prediction_horizon_s, options_.process.joint_model));
   out.predicted_tip = tipPose(glove_, out.predicted_pose);
   return out;
+}
+
+int FingerFilter::commitGroup(const MeasurementJacobian& H, const MeasurementVector& residual,
+                              const MeasurementCovariance& R, int members,
+                              const std::array<bool, kMarkerCount>& in_group,
+                              std::int64_t& accepted, std::int64_t& rejected) noexcept {
+  if (members == 0) return 0;
+  StateVector correction;
+  const UpdateOutcome outcome =
+      josephUpdate(P_, H, residual, R, gates_.group[static_cast<size_t>(residual.size())], correction);
+  if (!outcome.accepted) {
+    ++counters_.groups_rejected;
+    rejected += members;
+    return 0;
+  }
+  if (!applyCorrection(correction)) return 0;
+  accepted += members;
+  for (size_t i = 0; i < kMarkerCount; ++i) visible_[i] = visible_[i] || in_group[i];
+  markAccepted();
+  return members;
 }
 
 bool FingerFilter::applyCorrection(const StateVector& correction) noexcept {

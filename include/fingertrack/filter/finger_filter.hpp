@@ -195,6 +195,12 @@ class FingerFilter {
     std::array<double, kMaxMeasurementRows + 1> group{};
   };
 
+  /// Gates and applies one assembled measurement group (markers or pixels), counting members as
+  /// accepted or rejected; returns the members applied.
+  int commitGroup(const MeasurementJacobian& H, const MeasurementVector& residual,
+                  const MeasurementCovariance& R, int members,
+                  const std::array<bool, kMarkerCount>& in_group, std::int64_t& accepted,
+                  std::int64_t& rejected) noexcept;
   /// Applies an accepted group: correction into the state, checks; false after a numerical reset.
   bool applyCorrection(const StateVector& correction) noexcept;
   bool healthy() const noexcept;
