@@ -1,0 +1,87 @@
+#include "fingertrack/pipeline/tracker.hpp"
+
+#include <limits>
+
+namespace fingertrack {
+
+Violations TrackerOptions::validate() const {
+  Violations all;
+  for (Violation v : reconstruction.validate()) {
+    v.key = "reconstruction." + v.key;
+    all.push_back(std::move(v));
+  }
+  for (Violation v : filter.validate()) {
+    v.key = "filter." + v.key;
+    all.push_back(std::move(v));
+  }
+  Checks checks;
+  checks.positive("image_association_px", image_association_px);
+  for (Violation& v : checks.take()) all.push_back(std::move(v));
+  return all;
+}
+
+Tracker::Tracker(Rig rig, GloveModel glove, TrackerOptions options)
+    : options_((throwIfInvalid("tracker options", options.validate()), std::move(options))),
+      reconstructor_(rig, glove, options_.reconstruction),
+      filter_(glove, rig, options_.filter),
+      blob_used_(static_cast<size_t>(rig.cameraCount())) {}
+
+const TrackStep& Tracker::process(TimeNs t, std::span<const ImageView> images) {
+  const std::optional<MarkerSet> predicted = filter_.predictedMarkers(t);
+  std::optional<MarkerPrior> prior;
+  if (predicted) {
+    prior.emplace();
+    prior->positions = *predicted;
+    prior->valid = {true, true, true, true};
+  }
+  reconstructor_.process(images, prior, step_.reconstruction);
+
+  FrameMeasurements& m = step_.measurements;
+  m = FrameMeasurements{};
+  m.t = t;
+  const ChainMatch& chain = step_.reconstruction.chain;
+  for (int k = 0; k < kMarkerCount; ++k) {
+    const auto i = static_cast<size_t>(k);
+    m.marker_found[i] = chain.found(k);
+    if (chain.found(k)) m.markers[i] = chain.positions[i];
+  }
+  if (predicted && !chain.full()) addSingleCameraObservations(*predicted);
+  step_.filter = filter_.step(m);
+  return step_;
+}
+
+void Tracker::addSingleCameraObservations(const MarkerSet& predicted) {
+  const Reconstruction& r = step_.reconstruction;
+  const Rig& rig = reconstructor_.rig();
+  for (size_t c = 0; c < blob_used_.size(); ++c) blob_used_[c].assign(r.blobs[c].size(), false);
+  for (int k = 0; k < kMarkerCount; ++k) {
+    if (!r.chain.found(k)) continue;
+    const StereoCandidate& used = r.candidates[static_cast<size_t>(r.chain.candidate[static_cast<size_t>(k)])];
+    blob_used_[static_cast<size_t>(used.camera_a)][static_cast<size_t>(used.blob_a)] = true;
+    blob_used_[static_cast<size_t>(used.camera_b)][static_cast<size_t>(used.blob_b)] = true;
+  }
+  const double gate_sq = options_.image_association_px * options_.image_association_px;
+  for (int k = 0; k < kMarkerCount; ++k) {
+    if (r.chain.found(k)) continue;
+    for (CameraIndex c = 0; c < rig.cameraCount(); ++c) {
+      const std::optional<Vec2> pixel = rig.project(c, predicted[static_cast<size_t>(k)]);
+      if (!pixel) continue;
+      const std::vector<Blob>& blobs = r.blobs[static_cast<size_t>(c)];
+      double best = std::numeric_limits<double>::infinity();
+      int best_blob = -1;
+      for (size_t b = 0; b < blobs.size(); ++b) {
+        if (blob_used_[static_cast<size_t>(c)][b]) continue;
+        const double d2 = (blobs[b].centroid_px - *pixel).squaredNorm();
+        if (d2 < best) {
+          best = d2;
+          best_blob = static_cast<int>(b);
+        }
+      }
+      if (best_blob < 0 || best > gate_sq) continue;
+      blob_used_[static_cast<size_t>(c)][static_cast<size_t>(best_blob)] = true;
+      step_.measurements.addImagePoint(c, k, blobs[static_cast<size_t>(best_blob)].centroid_px);
+    }
+  }
+}
+
+}  // namespace fingertrack

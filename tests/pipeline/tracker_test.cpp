@@ -1,0 +1,78 @@
+// The tracker on rendered scenarios against the simulator's truth: the filter must do better
+// than the raw markers and carry the pose through the paper's occlusion patterns.
+#include "fingertrack/pipeline/tracker.hpp"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "fingertrack/sim/simulator.hpp"
+
+namespace fingertrack {
+namespace {
+
+struct TrackingSummary {
+  double tip_rmse_mm = 0.0;
+  double raw_tip_rmse_mm = 0.0;
+  double tracked_fraction = 0.0;
+  bool all_finite = true;
+};
+
+TrackingSummary track(const std::string& scenario, int frames) {
+  sim::ScenarioSpec spec = sim::scenarioByName(scenario);
+  spec.frames = frames;
+  const GloveModel glove;
+  sim::Simulator simulator(sim::makeRig(), glove, spec);
+  Tracker tracker(simulator.rig(), glove);
+  std::vector<Image> images;
+  std::vector<ImageView> views;
+  sim::FrameTruth truth;
+  TrackingSummary summary;
+  double tip_sq = 0.0, raw_sq = 0.0;
+  int tip_n = 0, raw_n = 0, tracked = 0;
+  for (int i = 0; i < frames; ++i) {
+    simulator.render(i, images, truth);
+    views.clear();
+    for (const Image& image : images) views.push_back(image.view());
+    const TrackStep& step = tracker.process(truth.t_ns, views);
+    const Vec3 true_tip = truth.T_world_tip.translation();
+    if (step.reconstruction.chain.full()) {
+      const Pose3 raw_tip = tipPose(glove, chainPoseFromMarkers(step.reconstruction.chain.positions));
+      raw_sq += (raw_tip.translation() - true_tip).squaredNorm();
+      ++raw_n;
+    }
+    summary.all_finite = summary.all_finite && step.filter.tip.matrix().allFinite() &&
+                         step.filter.tip_position_covariance.allFinite();
+    if (step.filter.state != TrackingState::kTracking) continue;
+    const double error = (step.filter.tip.translation() - true_tip).norm();
+    tip_sq += error * error;
+    ++tip_n;
+    if (error <= 0.005) ++tracked;
+  }
+  summary.tip_rmse_mm = tip_n ? 1e3 * std::sqrt(tip_sq / tip_n) : INFINITY;
+  summary.raw_tip_rmse_mm = raw_n ? 1e3 * std::sqrt(raw_sq / raw_n) : INFINITY;
+  summary.tracked_fraction = static_cast<double>(tracked) / frames;
+  return summary;
+}
+
+TEST(Tracker, FilteredTipBeatsRawMarkersWhenSlow) {
+  const TrackingSummary s = track("slow", 600);
+  RecordProperty("tip_rmse_mm", std::to_string(s.tip_rmse_mm));
+  RecordProperty("raw_tip_rmse_mm", std::to_string(s.raw_tip_rmse_mm));
+  EXPECT_TRUE(s.all_finite);
+  EXPECT_LE(s.tip_rmse_mm, s.raw_tip_rmse_mm);
+  EXPECT_GE(s.tracked_fraction, 0.99);
+  std::printf("slow: tip %.3f mm, raw tip %.3f mm, tracked %.4f\n", s.tip_rmse_mm,
+              s.raw_tip_rmse_mm, s.tracked_fraction);
+}
+
+TEST(Tracker, OcclusionPatternsStayTracked) {
+  const TrackingSummary s = track("occlusion", 1500);
+  EXPECT_TRUE(s.all_finite);
+  EXPECT_GE(s.tracked_fraction, 0.99);
+  std::printf("occlusion: tip %.3f mm, raw tip %.3f mm, tracked %.4f\n", s.tip_rmse_mm,
+              s.raw_tip_rmse_mm, s.tracked_fraction);
+}
+
+}  // namespace
+}  // namespace fingertrack
