@@ -66,6 +66,83 @@ UpdateOutcome josephUpdate(StateMatrix& P, const MeasurementJacobian& H,
   return outcome;
 }
 
+namespace {
+
+// Rows is the group's row count, or Eigen::Dynamic (bounded by kMaxMeasurementRows): the full
+// four-marker group gets fixed-size products, every other size the bounded dynamic ones.
+template <int Rows>
+UpdateOutcome observedJosephUpdate(StateMatrix& P, const ObservedGroup& group, double gate,
+                                   StateVector& correction) noexcept {
+  constexpr int kMaxRows = Rows == Eigen::Dynamic ? kMaxMeasurementRows : Rows;
+  using Jacobian = Eigen::Matrix<double, Rows, kObservedDim, 0, kMaxRows, kObservedDim>;
+  using Vector = Eigen::Matrix<double, Rows, 1, 0, kMaxRows, 1>;
+  using Covariance = Eigen::Matrix<double, Rows, Rows, 0, kMaxRows, kMaxRows>;
+  using RowsByState = Eigen::Matrix<double, Rows, kStateDim, 0, kMaxRows, kStateDim>;
+  using StateByRows = Eigen::Matrix<double, kStateDim, Rows, 0, kStateDim, kMaxRows>;
+  constexpr auto observed = kObservedStates;
+
+  UpdateOutcome outcome;
+  const int rows = group.rows;
+  const Jacobian H = group.H.topRows(rows);
+  const Vector residual = group.residual.head(rows);
+
+  // H P = H_o P(observed, :), and S = H P Hᵀ + R = (H P)(:, observed) H_oᵀ + R.
+  Eigen::Matrix<double, kObservedDim, kStateDim> P_observed_rows;
+  for (int k = 0; k < kObservedDim; ++k) P_observed_rows.row(k) = P.row(observed[static_cast<size_t>(k)]);
+  RowsByState HP(rows, kStateDim);
+  HP.noalias() = H * P_observed_rows;
+  Jacobian HP_observed(rows, kObservedDim);
+  for (int k = 0; k < kObservedDim; ++k) HP_observed.col(k) = HP.col(observed[static_cast<size_t>(k)]);
+  Covariance S(rows, rows);
+  S.noalias() = HP_observed * H.transpose();
+  S.diagonal() += group.variance.head(rows);
+
+  const Eigen::LLT<Covariance> llt(S);
+  if (llt.info() != Eigen::Success) {
+    outcome.chi_square = std::numeric_limits<double>::infinity();
+    return outcome;
+  }
+  const Vector whitened = llt.matrixL().solve(residual);
+  outcome.chi_square = whitened.squaredNorm();
+  if (!(outcome.chi_square <= gate)) return outcome;
+
+  // Kᵀ = S⁻¹ H P (P and S symmetric).
+  const RowsByState K_transpose = llt.solve(HP);
+  correction.noalias() = K_transpose.transpose() * residual;
+  // (I − K H) P (I − K H)ᵀ + K R Kᵀ = A + (K R − A Hᵀ) Kᵀ with A = (I − K H) P = P − K (H P),
+  // and A Hᵀ = A(:, observed) H_oᵀ.
+  StateMatrix A = P;
+  A.noalias() -= K_transpose.transpose() * HP;
+  Eigen::Matrix<double, kStateDim, kObservedDim> A_observed_cols;
+  for (int k = 0; k < kObservedDim; ++k) A_observed_cols.col(k) = A.col(observed[static_cast<size_t>(k)]);
+  StateByRows W = K_transpose.transpose() * group.variance.head(rows).asDiagonal();
+  W.noalias() -= A_observed_cols * H.transpose();
+  A.noalias() += W * K_transpose;
+  P = 0.5 * (A + A.transpose());
+  outcome.accepted = true;
+  return outcome;
+}
+
+}  // namespace
+
+Eigen::Matrix<double, kObservedDim, kObservedDim> observedCovariance(const StateMatrix& P) noexcept {
+  Eigen::Matrix<double, kObservedDim, kObservedDim> out;
+  for (int r = 0; r < kObservedDim; ++r) {
+    for (int c = 0; c < kObservedDim; ++c) {
+      out(r, c) = P(kObservedStates[static_cast<size_t>(r)], kObservedStates[static_cast<size_t>(c)]);
+    }
+  }
+  return out;
+}
+
+UpdateOutcome josephUpdate(StateMatrix& P, const ObservedGroup& group, double gate,
+                           StateVector& correction) noexcept {
+  if (group.rows == kMaxMeasurementRows) {
+    return observedJosephUpdate<kMaxMeasurementRows>(P, group, gate, correction);
+  }
+  return observedJosephUpdate<Eigen::Dynamic>(P, group, gate, correction);
+}
+
 double chiSquareQuantile(double probability, int dof) {
   const double s = 0.5 * dof;
   double lo = 0.0;

@@ -15,40 +15,16 @@ double secondsBetween(TimeNs from, TimeNs to) { return static_cast<double>(to - 
 
 TimeNs toNs(double seconds) { return static_cast<TimeNs>(std::llround(seconds / kSecondsPerNs)); }
 
-/// Rows of one measurement group being assembled from the members that passed their own gates.
-struct Group {
-  MeasurementJacobian H;
-  MeasurementVector residual;
-  MeasurementCovariance R;
-  int members = 0;
+using ObservedMatrix = Eigen::Matrix<double, kObservedDim, kObservedDim>;
 
-  Group() {
-    H.resize(0, kStateDim);
-    residual.resize(0);
-    R.resize(0, 0);
-  }
-
-  template <int Rows>
-  void add(const MeasurementPrediction<Rows>& prediction,
-           const Eigen::Matrix<double, Rows, 1>& measured, double sigma) {
-    const int row = static_cast<int>(residual.size());
-    H.conservativeResize(row + Rows, Eigen::NoChange);
-    residual.conservativeResize(row + Rows);
-    R.conservativeResize(row + Rows, row + Rows);
-    R.bottomRows<Rows>().setZero();
-    R.rightCols<Rows>().setZero();
-    R.bottomRightCorner<Rows, Rows>().diagonal().setConstant(sigma * sigma);
-    H.bottomRows<Rows>() = prediction.H;
-    residual.tail<Rows>() = measured - prediction.z;
-    ++members;
-  }
-};
-
-// The member's own gate: its residual against its marginal innovation covariance.
+// The member's own gate: its residual against its marginal innovation covariance, with
+// P_observed = P restricted to kObservedStates (the only columns where H is not zero).
 template <int Rows>
-bool passesOwnGate(const StateMatrix& P, const MeasurementPrediction<Rows>& prediction,
+bool passesOwnGate(const ObservedMatrix& P_observed, const MeasurementPrediction<Rows>& prediction,
                    const Eigen::Matrix<double, Rows, 1>& measured, double sigma, double gate) {
-  Eigen::Matrix<double, Rows, Rows> S = prediction.H * P * prediction.H.transpose();
+  Eigen::Matrix<double, Rows, kObservedDim> H;
+  for (int k = 0; k < kObservedDim; ++k) H.col(k) = prediction.H.col(kObservedStates[static_cast<size_t>(k)]);
+  Eigen::Matrix<double, Rows, Rows> S = H * P_observed * H.transpose();
   S.diagonal().array() += sigma * sigma;
   const Eigen::LLT<Eigen::Matrix<double, Rows, Rows>> llt(S);
   if (llt.info() != Eigen::Success) return false;
@@ -173,12 +149,13 @@ bool FingerFilter::predict(TimeNs t) noexcept {
   }
   const double dt = secondsBetween(t_, t);
   if (dt > 0.0) {
-    StateMatrix F, Q;
-    processJacobian(x_, dt, options_.process.joint_model, F);
-    processNoise(options_.process, dt, Q);
+    // Frames mostly come at a fixed rate: Q only depends on dt.
+    if (dt != noise_dt_) {
+      processNoise(options_.process, dt, noise_);
+      noise_dt_ = dt;
+    }
+    propagateCovariance(processTransition(x_, dt, options_.process.joint_model), noise_, P_);
     x_ = propagateState(x_, dt, options_.process.joint_model);
-    const StateMatrix propagated = F * P_ * F.transpose() + Q;
-    P_ = 0.5 * (propagated + propagated.transpose());
   }
   t_ = t;
   tracking_ = TrackingState::kPredicting;
@@ -195,27 +172,31 @@ int FingerFilter::updateMarkers(const MarkerSet& markers,
   if (tracking_ == TrackingState::kLost) return 0;
   const auto predictions = predictMarkers(glove_, x_);
   const double sigma = options_.marker_sigma;
-  Group group;
+  const ObservedMatrix P_observed = observedCovariance(P_);
+  ObservedGroup group;
+  int members = 0;
   std::array<bool, kMarkerCount> in_group{false, false, false, false};
   for (size_t i = 0; i < kMarkerCount; ++i) {
     if (!found[i]) continue;
     if (markers[i].allFinite() &&
-        passesOwnGate(P_, predictions[i], markers[i], sigma, gates_.point)) {
-      group.add(predictions[i], markers[i], sigma);
+        passesOwnGate(P_observed, predictions[i], markers[i], sigma, gates_.point)) {
+      group.add(predictions[i].H, Vec3(markers[i] - predictions[i].z), sigma * sigma);
+      ++members;
       in_group[i] = true;
     } else {
       ++counters_.markers_rejected;
     }
   }
-  return commitGroup(group.H, group.residual, group.R, group.members, in_group,
-                     counters_.markers_accepted, counters_.markers_rejected);
+  return commitGroup(group, members, in_group, counters_.markers_accepted, counters_.markers_rejected);
 }
 
 int FingerFilter::updateImagePoints(std::span<const ImageObservation> points) noexcept {
-  if (tracking_ == TrackingState::kLost) return 0;
+  if (tracking_ == TrackingState::kLost || points.empty()) return 0;
   const auto predictions = predictMarkers(glove_, x_);
   const double sigma = options_.image_sigma_px;
-  Group group;
+  const ObservedMatrix P_observed = observedCovariance(P_);
+  ObservedGroup group;
+  int members = 0;
   std::array<bool, kMarkerCount> in_group{false, false, false, false};
   const size_t count = std::min(points.size(), static_cast<size_t>(kMaxImageObservations));
   counters_.image_points_unusable += static_cast<std::int64_t>(points.size() - count);
@@ -231,27 +212,26 @@ int FingerFilter::updateImagePoints(std::span<const ImageObservation> points) no
       ++counters_.image_points_unusable;
       continue;
     }
-    if (passesOwnGate(P_, *pixel, point.pixel_px, sigma, gates_.pixel)) {
-      group.add(*pixel, point.pixel_px, sigma);
+    if (passesOwnGate(P_observed, *pixel, point.pixel_px, sigma, gates_.pixel)) {
+      group.add(pixel->H, Vec2(point.pixel_px - pixel->z), sigma * sigma);
+      ++members;
       in_group[marker] = true;
     } else {
       ++counters_.image_points_rejected;
     }
   }
-  return commitGroup(group.H, group.residual, group.R, group.members, in_group,
-                     counters_.image_points_accepted, counters_.image_points_rejected);
+  return commitGroup(group, members, in_group, counters_.image_points_accepted, counters_.image_points_rejected);
 }
 
 bool FingerFilter::updateJointConstraint() noexcept {
   if (tracking_ == TrackingState::kLost) return false;
-  Group group;
   // The constraint is observed as exactly zero; its σ expresses how far fingers deviate from it.
-  const Eigen::Matrix<double, 1, 1> observed_zero = Eigen::Matrix<double, 1, 1>::Zero();
-  group.add(predictJointConstraint(x_, options_.joint_constraint_ratio), observed_zero,
-            degToRad(options_.joint_constraint_sigma_deg));
+  const ScalarPrediction constraint = predictJointConstraint(x_, options_.joint_constraint_ratio);
+  const double sigma = degToRad(options_.joint_constraint_sigma_deg);
+  ObservedGroup group;
+  group.add(constraint.H, Eigen::Matrix<double, 1, 1>(-constraint.z), sigma * sigma);
   StateVector correction;
-  const UpdateOutcome outcome =
-      josephUpdate(P_, group.H, group.residual, group.R, gates_.scalar, correction);
+  const UpdateOutcome outcome = josephUpdate(P_, group, gates_.scalar, correction);
   if (!outcome.accepted) {
     ++counters_.constraints_rejected;
     return false;
@@ -327,14 +307,13 @@ FilterOutput FingerFilter::output() const noexcept {
   return out;
 }
 
-int FingerFilter::commitGroup(const MeasurementJacobian& H, const MeasurementVector& residual,
-                              const MeasurementCovariance& R, int members,
+int FingerFilter::commitGroup(const ObservedGroup& group, int members,
                               const std::array<bool, kMarkerCount>& in_group,
                               std::int64_t& accepted, std::int64_t& rejected) noexcept {
   if (members == 0) return 0;
   StateVector correction;
   const UpdateOutcome outcome =
-      josephUpdate(P_, H, residual, R, gates_.group[static_cast<size_t>(residual.size())], correction);
+      josephUpdate(P_, group, gates_.group[static_cast<size_t>(group.rows)], correction);
   if (!outcome.accepted) {
     ++counters_.groups_rejected;
     rejected += members;

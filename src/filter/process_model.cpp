@@ -23,22 +23,66 @@ FilterState propagateState(const FilterState& x, double dt, JointModel joint_mod
   return y;
 }
 
+ProcessTransition processTransition(const FilterState& x, double dt,
+                                    JointModel joint_model) noexcept {
+  // R' Exp(δθ') = R Exp(δθ) Exp((ω + δω) dt)  ⇒  δθ' = Exp(ω dt)ᵀ δθ + Jr(ω dt) dt δω.
+  const Vec3 phi = dt * x.angular_velocity;
+  ProcessTransition transition;
+  transition.dt = dt;
+  transition.orientation_from_orientation = so3::exp(phi).transpose();
+  transition.orientation_from_angular_velocity = dt * so3::rightJacobian(phi);
+  transition.joint_rates = joint_model == JointModel::kConstantRate;
+  return transition;
+}
+
 void processJacobian(const FilterState& x, double dt, JointModel joint_model,
                      StateMatrix& F) noexcept {
   using I = StateIndex;
+  const ProcessTransition transition = processTransition(x, dt, joint_model);
   F.setIdentity();
   const Mat3 identity = Mat3::Identity();
   F.block<3, 3>(I::kPosition, I::kVelocity) = dt * identity;
   F.block<3, 3>(I::kPosition, I::kAcceleration) = (0.5 * dt * dt) * identity;
   F.block<3, 3>(I::kVelocity, I::kAcceleration) = dt * identity;
-  // R' Exp(δθ') = R Exp(δθ) Exp((ω + δω) dt)  ⇒  δθ' = Exp(ω dt)ᵀ δθ + Jr(ω dt) dt δω.
-  const Vec3 phi = dt * x.angular_velocity;
-  F.block<3, 3>(I::kOrientation, I::kOrientation) = so3::exp(phi).transpose();
-  F.block<3, 3>(I::kOrientation, I::kAngularVelocity) = dt * so3::rightJacobian(phi);
-  if (joint_model == JointModel::kConstantRate) {
+  F.block<3, 3>(I::kOrientation, I::kOrientation) = transition.orientation_from_orientation;
+  F.block<3, 3>(I::kOrientation, I::kAngularVelocity) = transition.orientation_from_angular_velocity;
+  if (transition.joint_rates) {
     F(I::kAlpha, I::kAlphaRate) = dt;
     F(I::kBeta, I::kBetaRate) = dt;
   }
+}
+
+namespace {
+
+// M ← F M, touching only the rows that F changes (each new row reads rows F leaves alone or rows
+// not yet overwritten).
+void applyTransitionToRows(const ProcessTransition& f, StateMatrix& M) noexcept {
+  using I = StateIndex;
+  const double dt = f.dt;
+  M.middleRows<3>(I::kPosition) +=
+      dt * M.middleRows<3>(I::kVelocity) + (0.5 * dt * dt) * M.middleRows<3>(I::kAcceleration);
+  M.middleRows<3>(I::kVelocity) += dt * M.middleRows<3>(I::kAcceleration);
+  Eigen::Matrix<double, 3, kStateDim> orientation;
+  orientation.noalias() = f.orientation_from_orientation * M.middleRows<3>(I::kOrientation);
+  orientation.noalias() += f.orientation_from_angular_velocity * M.middleRows<3>(I::kAngularVelocity);
+  M.middleRows<3>(I::kOrientation) = orientation;
+  if (f.joint_rates) {
+    M.row(I::kAlpha) += dt * M.row(I::kAlphaRate);
+    M.row(I::kBeta) += dt * M.row(I::kBetaRate);
+  }
+}
+
+}  // namespace
+
+void propagateCovariance(const ProcessTransition& transition, const StateMatrix& Q,
+                         StateMatrix& P) noexcept {
+  // F P Fᵀ = F (F P)ᵀ for a symmetric P.
+  StateMatrix M = P;
+  applyTransitionToRows(transition, M);
+  M.transposeInPlace();
+  applyTransitionToRows(transition, M);
+  M += Q;
+  P = 0.5 * (M + M.transpose());
 }
 
 void processNoise(const ProcessModelOptions& options, double dt, StateMatrix& Q) noexcept {

@@ -4,6 +4,7 @@
 // kMaxMeasurementRows rows; the matrices have that as a fixed maximum size so nothing is
 // allocated on the heap.
 #include <Eigen/Core>
+#include <array>
 
 #include "fingertrack/filter/state.hpp"
 
@@ -37,6 +38,48 @@ struct UpdateOutcome {
 UpdateOutcome josephUpdate(StateMatrix& P, const MeasurementJacobian& H,
                            const MeasurementVector& residual, const MeasurementCovariance& R,
                            double gate, StateVector& correction) noexcept;
+
+/// The error-state entries every measurement model of the filter depends on (p, δθ, α, β): the
+/// markers, the pixels and the joint constraint all have H = 0 in the other 11 columns
+/// (jacobian_test checks it), so their update only needs these columns of H.
+inline constexpr int kObservedDim = 8;
+inline constexpr std::array<int, kObservedDim> kObservedStates{
+    StateIndex::kPosition,        StateIndex::kPosition + 1,    StateIndex::kPosition + 2,
+    StateIndex::kOrientation,     StateIndex::kOrientation + 1, StateIndex::kOrientation + 2,
+    StateIndex::kAlpha,           StateIndex::kBeta};
+
+/// A measurement group with uncorrelated rows, H stored by its kObservedStates columns only. The
+/// first `rows` rows are used; storage is fixed so that assembling a group never allocates.
+struct ObservedGroup {
+  int rows = 0;
+  Eigen::Matrix<double, kMaxMeasurementRows, kObservedDim> H;
+  Eigen::Matrix<double, kMaxMeasurementRows, 1> residual;
+  /// Diagonal of R.
+  Eigen::Matrix<double, kMaxMeasurementRows, 1> variance;
+
+  /// Appends Rows rows with Jacobian H_full (zero outside kObservedStates), residual and σ².
+  /// False (nothing added) when the capacity is exhausted.
+  template <int Rows>
+  bool add(const Eigen::Matrix<double, Rows, kStateDim>& H_full,
+           const Eigen::Matrix<double, Rows, 1>& row_residual, double row_variance) noexcept {
+    if (rows + Rows > kMaxMeasurementRows) return false;
+    for (int k = 0; k < kObservedDim; ++k) {
+      H.template block<Rows, 1>(rows, k) = H_full.col(kObservedStates[static_cast<size_t>(k)]);
+    }
+    residual.template segment<Rows>(rows) = row_residual;
+    variance.template segment<Rows>(rows).setConstant(row_variance);
+    rows += Rows;
+    return true;
+  }
+};
+
+/// P restricted to kObservedStates (rows and columns).
+Eigen::Matrix<double, kObservedDim, kObservedDim> observedCovariance(const StateMatrix& P) noexcept;
+
+/// josephUpdate for an ObservedGroup: the same gate, gain and Joseph form, equal up to rounding,
+/// computed on the observed columns only and with fixed-size matrices for a full 12-row group.
+UpdateOutcome josephUpdate(StateMatrix& P, const ObservedGroup& group, double gate,
+                           StateVector& correction) noexcept;
 
 /// x with P(χ²_dof ≤ x) = probability (regularised lower incomplete gamma, inverted by
 /// bisection). For configuration time, not the tracking path. probability in (0, 1), dof ≥ 1.

@@ -197,8 +197,7 @@ class FingerFilter {
 
   /// Gates and applies one assembled measurement group (markers or pixels), counting members as
   /// accepted or rejected; returns the members applied.
-  int commitGroup(const MeasurementJacobian& H, const MeasurementVector& residual,
-                  const MeasurementCovariance& R, int members,
+  int commitGroup(const ObservedGroup& group, int members,
                   const std::array<bool, kMarkerCount>& in_group, std::int64_t& accepted,
                   std::int64_t& rejected) noexcept;
   /// Applies an accepted group: correction into the state, checks; false after a numerical reset.
@@ -220,6 +219,9 @@ class FingerFilter {
   int consecutive_rejected_steps_ = 0;
   std::array<bool, kMarkerCount> visible_{false, false, false, false};
   FilterCounters counters_;
+  /// Q for the dt of the last propagation (noise_dt_ = 0: none yet).
+  double noise_dt_ = 0.0;
+  StateMatrix noise_ = StateMatrix::Zero();
 };
 
 }  // namespace fingertrack

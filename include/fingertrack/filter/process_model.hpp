@@ -38,6 +38,26 @@ FilterState propagateState(const FilterState& x, double dt, JointModel joint_mod
 void processJacobian(const FilterState& x, double dt, JointModel joint_model,
                      StateMatrix& F) noexcept;
 
+/// The entries of F that are not those of the identity (docs/filter.md, "Process model"): F is
+/// kept in this form so that the covariance propagation works on blocks instead of a dense
+/// 19×19 triple product.
+struct ProcessTransition {
+  double dt = 0.0;
+  /// ∂δθ'/∂δθ = Exp(ω dt)ᵀ and ∂δθ'/∂δω = Jr(ω dt) dt.
+  Mat3 orientation_from_orientation = Mat3::Identity();
+  Mat3 orientation_from_angular_velocity = Mat3::Zero();
+  /// Constant-rate joints: ∂α'/∂α̇ = ∂β'/∂β̇ = dt.
+  bool joint_rates = false;
+};
+
+ProcessTransition processTransition(const FilterState& x, double dt,
+                                    JointModel joint_model) noexcept;
+
+/// P ← F P Fᵀ + Q, symmetrised, by blocks (equal to the dense product up to rounding). P must be
+/// symmetric.
+void propagateCovariance(const ProcessTransition& transition, const StateMatrix& Q,
+                         StateMatrix& P) noexcept;
+
 /// Q over dt: the covariance the white noise accumulates (discretised exactly for the linear
 /// blocks, with the rotation block's small-angle coupling neglected; docs/filter.md).
 void processNoise(const ProcessModelOptions& options, double dt, StateMatrix& Q) noexcept;
