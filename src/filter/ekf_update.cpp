@@ -86,15 +86,17 @@ UpdateOutcome observedJosephUpdate(StateMatrix& P, const ObservedGroup& group, d
   const Jacobian H = group.H.topRows(rows);
   const Vector residual = group.residual.head(rows);
 
+  // The products are small enough that Eigen's coefficient-based kernels (lazyProduct) beat its
+  // blocked GEMM, which packs its operands first.
   // H P = H_o P(observed, :), and S = H P Hᵀ + R = (H P)(:, observed) H_oᵀ + R.
   Eigen::Matrix<double, kObservedDim, kStateDim> P_observed_rows;
   for (int k = 0; k < kObservedDim; ++k) P_observed_rows.row(k) = P.row(observed[static_cast<size_t>(k)]);
   RowsByState HP(rows, kStateDim);
-  HP.noalias() = H * P_observed_rows;
+  HP.noalias() = H.lazyProduct(P_observed_rows);
   Jacobian HP_observed(rows, kObservedDim);
   for (int k = 0; k < kObservedDim; ++k) HP_observed.col(k) = HP.col(observed[static_cast<size_t>(k)]);
   Covariance S(rows, rows);
-  S.noalias() = HP_observed * H.transpose();
+  S.noalias() = HP_observed.lazyProduct(H.transpose());
   S.diagonal() += group.variance.head(rows);
 
   const Eigen::LLT<Covariance> llt(S);
@@ -112,12 +114,12 @@ UpdateOutcome observedJosephUpdate(StateMatrix& P, const ObservedGroup& group, d
   // (I − K H) P (I − K H)ᵀ + K R Kᵀ = A + (K R − A Hᵀ) Kᵀ with A = (I − K H) P = P − K (H P),
   // and A Hᵀ = A(:, observed) H_oᵀ.
   StateMatrix A = P;
-  A.noalias() -= K_transpose.transpose() * HP;
+  A.noalias() -= K_transpose.transpose().lazyProduct(HP);
   Eigen::Matrix<double, kStateDim, kObservedDim> A_observed_cols;
   for (int k = 0; k < kObservedDim; ++k) A_observed_cols.col(k) = A.col(observed[static_cast<size_t>(k)]);
   StateByRows W = K_transpose.transpose() * group.variance.head(rows).asDiagonal();
-  W.noalias() -= A_observed_cols * H.transpose();
-  A.noalias() += W * K_transpose;
+  W.noalias() -= A_observed_cols.lazyProduct(H.transpose());
+  A.noalias() += W.lazyProduct(K_transpose);
   P = 0.5 * (A + A.transpose());
   outcome.accepted = true;
   return outcome;

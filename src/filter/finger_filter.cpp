@@ -149,12 +149,19 @@ bool FingerFilter::predict(TimeNs t) noexcept {
   }
   const double dt = secondsBetween(t_, t);
   if (dt > 0.0) {
-    // Frames mostly come at a fixed rate: Q only depends on dt.
-    if (dt != noise_dt_) {
-      processNoise(options_.process, dt, noise_);
-      noise_dt_ = dt;
+    // Frames mostly come at a fixed rate and Q only depends on dt.
+    const NoiseCache* noise = nullptr;
+    for (const NoiseCache& cached : noise_cache_) {
+      if (cached.dt == dt) noise = &cached;
     }
-    propagateCovariance(processTransition(x_, dt, options_.process.joint_model), noise_, P_);
+    if (!noise) {
+      NoiseCache& slot = noise_cache_[noise_cache_next_];
+      noise_cache_next_ = (noise_cache_next_ + 1) % noise_cache_.size();
+      processNoise(options_.process, dt, slot.Q);
+      slot.dt = dt;
+      noise = &slot;
+    }
+    propagateCovariance(processTransition(x_, dt, options_.process.joint_model), noise->Q, P_);
     x_ = propagateState(x_, dt, options_.process.joint_model);
   }
   t_ = t;
@@ -242,6 +249,15 @@ bool FingerFilter::updateJointConstraint() noexcept {
 }
 
 FilterOutput FingerFilter::step(const FrameMeasurements& frame) noexcept {
+  // Within a step the pieces check finiteness and the diagonal of P (cheap, and enough to keep
+  // NaN out); the Cholesky factorisation runs once, on the covariance the step publishes.
+  defer_factorization_check_ = true;
+  const FilterOutput out = deferredStep(frame);
+  defer_factorization_check_ = false;
+  return out;
+}
+
+FilterOutput FingerFilter::deferredStep(const FrameMeasurements& frame) noexcept {
   if (tracking_ != TrackingState::kLost) {
     if (frame.t < t_) {
       ++counters_.frames_out_of_order;
@@ -273,6 +289,7 @@ FilterOutput FingerFilter::step(const FrameMeasurements& frame) noexcept {
       reset();
     }
   }
+  if (tracking_ != TrackingState::kLost && !positiveDefinite(P_)) resetNumerical();
   if (tracking_ == TrackingState::kLost && frame.fullChain()) start(frame.markers, frame.t);
   return output();
 }
@@ -334,9 +351,12 @@ bool FingerFilter::applyCorrection(const StateVector& correction) noexcept {
 }
 
 bool FingerFilter::healthy() const noexcept {
-  if (!x_.allFinite() || !P_.allFinite()) return false;
-  const Eigen::LLT<StateMatrix> llt(P_);
-  return llt.info() == Eigen::Success;
+  if (!x_.allFinite() || !P_.allFinite() || !(P_.diagonal().array() > 0.0).all()) return false;
+  return defer_factorization_check_ || positiveDefinite(P_);
+}
+
+bool FingerFilter::positiveDefinite(const StateMatrix& P) noexcept {
+  return Eigen::LLT<StateMatrix>(P).info() == Eigen::Success;
 }
 
 void FingerFilter::resetNumerical() noexcept {

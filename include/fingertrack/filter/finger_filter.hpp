@@ -202,7 +202,11 @@ class FingerFilter {
                   std::int64_t& rejected) noexcept;
   /// Applies an accepted group: correction into the state, checks; false after a numerical reset.
   bool applyCorrection(const StateVector& correction) noexcept;
+  /// step() with the factorisation check of P deferred to its end.
+  FilterOutput deferredStep(const FrameMeasurements& frame) noexcept;
+  /// Finite state and P with a positive diagonal; P positive definite unless deferred.
   bool healthy() const noexcept;
+  static bool positiveDefinite(const StateMatrix& P) noexcept;
   void resetNumerical() noexcept;
   void markAccepted() noexcept;
 
@@ -219,9 +223,15 @@ class FingerFilter {
   int consecutive_rejected_steps_ = 0;
   std::array<bool, kMarkerCount> visible_{false, false, false, false};
   FilterCounters counters_;
-  /// Q for the dt of the last propagation (noise_dt_ = 0: none yet).
-  double noise_dt_ = 0.0;
-  StateMatrix noise_ = StateMatrix::Zero();
+  bool defer_factorization_check_ = false;
+  /// Q for the dts of the last propagations (dt = 0: none yet). Two, because frame times in
+  /// nanoseconds alternate between two dts at rates like 120 fps.
+  struct NoiseCache {
+    double dt = 0.0;
+    StateMatrix Q = StateMatrix::Zero();
+  };
+  std::array<NoiseCache, 2> noise_cache_{};
+  size_t noise_cache_next_ = 0;
 };
 
 }  // namespace fingertrack
