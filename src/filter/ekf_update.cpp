@@ -79,7 +79,6 @@ UpdateOutcome observedJosephUpdate(StateMatrix& P, const ObservedGroup& group, d
   using Covariance = Eigen::Matrix<double, Rows, Rows, 0, kMaxRows, kMaxRows>;
   using RowsByState = Eigen::Matrix<double, Rows, kStateDim, 0, kMaxRows, kStateDim>;
   using StateByRows = Eigen::Matrix<double, kStateDim, Rows, 0, kStateDim, kMaxRows>;
-  constexpr auto observed = kObservedStates;
 
   UpdateOutcome outcome;
   const int rows = group.rows;
@@ -89,12 +88,10 @@ UpdateOutcome observedJosephUpdate(StateMatrix& P, const ObservedGroup& group, d
   // The products are small enough that Eigen's coefficient-based kernels (lazyProduct) beat its
   // blocked GEMM, which packs its operands first.
   // H P = H_o P(observed, :), and S = H P Hᵀ + R = (H P)(:, observed) H_oᵀ + R.
-  Eigen::Matrix<double, kObservedDim, kStateDim> P_observed_rows;
-  for (int k = 0; k < kObservedDim; ++k) P_observed_rows.row(k) = P.row(observed[static_cast<size_t>(k)]);
+  const Eigen::Matrix<double, kObservedDim, kStateDim> P_observed_rows = P(kObservedStates, Eigen::all);
   RowsByState HP(rows, kStateDim);
   HP.noalias() = H.lazyProduct(P_observed_rows);
-  Jacobian HP_observed(rows, kObservedDim);
-  for (int k = 0; k < kObservedDim; ++k) HP_observed.col(k) = HP.col(observed[static_cast<size_t>(k)]);
+  const Jacobian HP_observed = HP(Eigen::all, kObservedStates);
   Covariance S(rows, rows);
   S.noalias() = HP_observed.lazyProduct(H.transpose());
   S.diagonal() += group.variance.head(rows);
@@ -115,8 +112,7 @@ UpdateOutcome observedJosephUpdate(StateMatrix& P, const ObservedGroup& group, d
   // and A Hᵀ = A(:, observed) H_oᵀ.
   StateMatrix A = P;
   A.noalias() -= K_transpose.transpose().lazyProduct(HP);
-  Eigen::Matrix<double, kStateDim, kObservedDim> A_observed_cols;
-  for (int k = 0; k < kObservedDim; ++k) A_observed_cols.col(k) = A.col(observed[static_cast<size_t>(k)]);
+  const Eigen::Matrix<double, kStateDim, kObservedDim> A_observed_cols = A(Eigen::all, kObservedStates);
   StateByRows W = K_transpose.transpose() * group.variance.head(rows).asDiagonal();
   W.noalias() -= A_observed_cols.lazyProduct(H.transpose());
   A.noalias() += W.lazyProduct(K_transpose);
@@ -128,13 +124,7 @@ UpdateOutcome observedJosephUpdate(StateMatrix& P, const ObservedGroup& group, d
 }  // namespace
 
 Eigen::Matrix<double, kObservedDim, kObservedDim> observedCovariance(const StateMatrix& P) noexcept {
-  Eigen::Matrix<double, kObservedDim, kObservedDim> out;
-  for (int r = 0; r < kObservedDim; ++r) {
-    for (int c = 0; c < kObservedDim; ++c) {
-      out(r, c) = P(kObservedStates[static_cast<size_t>(r)], kObservedStates[static_cast<size_t>(c)]);
-    }
-  }
-  return out;
+  return P(kObservedStates, kObservedStates);
 }
 
 UpdateOutcome josephUpdate(StateMatrix& P, const ObservedGroup& group, double gate,

@@ -22,8 +22,7 @@ using ObservedMatrix = Eigen::Matrix<double, kObservedDim, kObservedDim>;
 template <int Rows>
 bool passesOwnGate(const ObservedMatrix& P_observed, const MeasurementPrediction<Rows>& prediction,
                    const Eigen::Matrix<double, Rows, 1>& measured, double sigma, double gate) {
-  Eigen::Matrix<double, Rows, kObservedDim> H;
-  for (int k = 0; k < kObservedDim; ++k) H.col(k) = prediction.H.col(kObservedStates[static_cast<size_t>(k)]);
+  const Eigen::Matrix<double, Rows, kObservedDim> H = prediction.H(Eigen::all, kObservedStates);
   Eigen::Matrix<double, Rows, Rows> S = H * P_observed * H.transpose();
   S.diagonal().array() += sigma * sigma;
   const Eigen::LLT<Eigen::Matrix<double, Rows, Rows>> llt(S);
@@ -316,7 +315,8 @@ FilterOutput FingerFilter::output() const noexcept {
   out.markers = markerPositions(glove_, out.pose);
   out.marker_visible = visible_;
   const PointPrediction tip = predictTipPosition(glove_, x_);
-  out.tip_position_covariance = tip.H * P_ * tip.H.transpose();
+  const Eigen::Matrix<double, 3, kObservedDim> tip_H = tip.H(Eigen::all, kObservedStates);
+  out.tip_position_covariance = tip_H * observedCovariance(P_) * tip_H.transpose();
   out.orientation_covariance = P_.block<3, 3>(I::kOrientation, I::kOrientation);
   out.predicted_pose =
       chainPose(propagateState(x_, options_.prediction_horizon_s, options_.process.joint_model));

@@ -63,9 +63,7 @@ struct ObservedGroup {
   bool add(const Eigen::Matrix<double, Rows, kStateDim>& H_full,
            const Eigen::Matrix<double, Rows, 1>& row_residual, double row_variance) noexcept {
     if (rows + Rows > kMaxMeasurementRows) return false;
-    for (int k = 0; k < kObservedDim; ++k) {
-      H.template block<Rows, 1>(rows, k) = H_full.col(kObservedStates[static_cast<size_t>(k)]);
-    }
+    H.template middleRows<Rows>(rows) = H_full(Eigen::all, kObservedStates);
     residual.template segment<Rows>(rows) = row_residual;
     variance.template segment<Rows>(rows).setConstant(row_variance);
     rows += Rows;
