@@ -1,6 +1,7 @@
 // Every analytic Jacobian of the filter against central differences, with the orientation
 // perturbed as the filter defines it (R · Exp(δθ)).
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <functional>
 #include <random>
 
@@ -250,6 +251,133 @@ TEST(JosephUpdate, MatchesTheTextbookUpdateAndGates) {
   EXPECT_FALSE(josephUpdate(untouched, H, r, R, 0.5 * outcome.chi_square, no_correction).accepted);
   EXPECT_EQ(untouched, P0);
   EXPECT_EQ(no_correction, StateVector::Zero());
+}
+
+
+StateMatrix randomCovariance(std::mt19937& rng) {
+  std::normal_distribution<double> noise(0.0, 1.0);
+  StateMatrix A;
+  for (int r = 0; r < kStateDim; ++r) {
+    for (int c = 0; c < kStateDim; ++c) A(r, c) = noise(rng);
+  }
+  const StateMatrix P = A * A.transpose() + StateMatrix::Identity();
+  return 0.5 * (P + P.transpose());
+}
+
+bool observed(int column) {
+  return std::find(kObservedStates.begin(), kObservedStates.end(), column) != kObservedStates.end();
+}
+
+template <int Rows>
+double largestOutsideTheObservedStates(const Eigen::Matrix<double, Rows, kStateDim>& H) {
+  double largest = 0.0;
+  for (int j = 0; j < kStateDim; ++j) {
+    if (!observed(j)) largest = std::max(largest, H.col(j).cwiseAbs().maxCoeff());
+  }
+  return largest;
+}
+
+TEST(MeasurementModels, DependOnlyOnTheObservedStates) {
+  // The update works on the kObservedStates columns only; the models, analytic and numeric,
+  // must not depend on anything else.
+  const GloveModel glove;
+  const Rig rig = testing::stereoRig();
+  std::mt19937 rng(9);
+  for (int trial = 0; trial < 10; ++trial) {
+    const FilterState x = randomState(rng);
+    const auto markers = predictMarkers(glove, x);
+    for (int m = 0; m < kMarkerCount; ++m) {
+      const auto position = [&](const FilterState& s) {
+        return Vec3(markerPositions(glove, chainPose(s))[static_cast<size_t>(m)]);
+      };
+      EXPECT_EQ(largestOutsideTheObservedStates<3>(numericJacobian<3>(position, x)), 0.0);
+      EXPECT_EQ(largestOutsideTheObservedStates<3>(markers[static_cast<size_t>(m)].H), 0.0);
+      for (CameraIndex camera = 0; camera < rig.cameraCount(); ++camera) {
+        const auto pixel = predictPixel(rig, camera, markers[static_cast<size_t>(m)]);
+        ASSERT_TRUE(pixel);
+        EXPECT_EQ(largestOutsideTheObservedStates<2>(pixel->H), 0.0);
+      }
+    }
+    EXPECT_EQ(largestOutsideTheObservedStates<3>(predictTipPosition(glove, x).H), 0.0);
+    EXPECT_EQ(largestOutsideTheObservedStates<1>(predictJointConstraint(x, 2.0 / 3.0).H), 0.0);
+  }
+}
+
+TEST(ProcessModel, BlockPropagationEqualsTheDenseProduct) {
+  std::mt19937 rng(10);
+  ProcessModelOptions options;
+  for (const JointModel joints : {JointModel::kConstantRate, JointModel::kRandomWalk}) {
+    options.joint_model = joints;
+    for (const double dt : {1.0 / 120.0, 0.05, 0.2}) {
+      const FilterState x = randomState(rng);
+      const StateMatrix P0 = randomCovariance(rng);
+      StateMatrix F, Q;
+      processJacobian(x, dt, joints, F);
+      processNoise(options, dt, Q);
+      const StateMatrix expected = F * P0 * F.transpose() + Q;
+      StateMatrix P = P0;
+      propagateCovariance(processTransition(x, dt, joints), Q, P);
+      EXPECT_LT((P - expected).norm() / expected.norm(), 1e-13) << "dt " << dt;
+      EXPECT_EQ(P, P.transpose());
+    }
+  }
+}
+
+/// Appends Rows random rows (zero outside kObservedStates) to the group and to its dense copy.
+template <int Rows>
+void addRandomRows(std::mt19937& rng, ObservedGroup& group, MeasurementJacobian& H,
+                   MeasurementVector& r, MeasurementCovariance& R) {
+  std::normal_distribution<double> noise(0.0, 1.0);
+  Eigen::Matrix<double, Rows, kStateDim> H_rows = Eigen::Matrix<double, Rows, kStateDim>::Zero();
+  Eigen::Matrix<double, Rows, 1> r_rows;
+  for (int i = 0; i < Rows; ++i) {
+    r_rows(i) = noise(rng);
+    for (const int j : kObservedStates) H_rows(i, j) = noise(rng);
+  }
+  const double variance = 0.1 + std::abs(noise(rng));
+  const int first = group.rows;
+  ASSERT_TRUE(group.add(H_rows, r_rows, variance));
+  for (int i = 0; i < Rows; ++i) {
+    for (int j = 0; j < kStateDim; ++j) H(first + i, j) = H_rows(i, j);
+    r(first + i) = r_rows(i);
+    R(first + i, first + i) = variance;
+  }
+}
+
+TEST(JosephUpdate, ObservedGroupMatchesTheDenseUpdate) {
+  std::mt19937 rng(11);
+  // 12 rows take the fixed-size path, 5 the bounded dynamic one.
+  for (const int point_rows : {4 * 3, 3 + 2}) {
+    const StateMatrix P0 = randomCovariance(rng);
+    ObservedGroup group;
+    MeasurementJacobian H = MeasurementJacobian::Zero(point_rows, kStateDim);
+    MeasurementVector r(point_rows);
+    MeasurementCovariance R = MeasurementCovariance::Zero(point_rows, point_rows);
+    if (point_rows == 12) {
+      for (int k = 0; k < 4; ++k) addRandomRows<3>(rng, group, H, r, R);
+    } else {
+      addRandomRows<3>(rng, group, H, r, R);
+      addRandomRows<2>(rng, group, H, r, R);
+    }
+    ASSERT_EQ(group.rows, point_rows);
+
+    StateMatrix P_dense = P0, P = P0;
+    StateVector correction_dense = StateVector::Zero(), correction = StateVector::Zero();
+    const UpdateOutcome dense = josephUpdate(P_dense, H, r, R, 1e9, correction_dense);
+    const UpdateOutcome outcome = josephUpdate(P, group, 1e9, correction);
+    ASSERT_TRUE(dense.accepted);
+    ASSERT_TRUE(outcome.accepted);
+    EXPECT_LT((P - P_dense).norm() / P_dense.norm(), 1e-12);
+    EXPECT_LT((correction - correction_dense).norm() / correction_dense.norm(), 1e-12);
+    EXPECT_NEAR(outcome.chi_square, dense.chi_square, 1e-12 * dense.chi_square);
+    EXPECT_EQ(P, P.transpose());
+
+    StateMatrix untouched = P0;
+    StateVector no_correction = StateVector::Zero();
+    EXPECT_FALSE(josephUpdate(untouched, group, 0.5 * outcome.chi_square, no_correction).accepted);
+    EXPECT_EQ(untouched, P0);
+    EXPECT_EQ(no_correction, StateVector::Zero());
+  }
 }
 
 }  // namespace

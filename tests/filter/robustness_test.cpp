@@ -1,7 +1,7 @@
 // Randomised robustness of the filter on the tracking path: random motion, occlusions, outliers,
 // garbage values, time gaps, frame drops and stale frames must never produce NaN or Inf, and the
 // covariance must stay symmetric and positive definite. FT_FILTER_RANDOM_SEQUENCES sets the number
-// of sequences (default 2000; the full run is 10000). Also checks that the steps do not
+// of sequences (default 10000, the requirement). Also checks that the steps do not
 // touch the heap.
 #include <Eigen/Cholesky>
 #include <atomic>
@@ -163,7 +163,7 @@ int randomSequence(unsigned seed) {
 
 TEST(FingerFilterRobustness, RandomSequencesNeverProduceNanAndKeepTheCovariancePositiveDefinite) {
   const char* env = std::getenv("FT_FILTER_RANDOM_SEQUENCES");
-  const int sequences = env ? std::atoi(env) : 2000;
+  const int sequences = env ? std::atoi(env) : 10000;
   long checked = 0;
   for (int s = 0; s < sequences; ++s) {
     checked += randomSequence(5000u + static_cast<unsigned>(s));
