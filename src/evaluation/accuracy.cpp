@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <utility>
 
 namespace fingertrack::evaluation {
 namespace {
@@ -63,33 +64,104 @@ std::vector<AccuracyRun> defaultAccuracyRuns() {
   for (const char* name : {"static", "slow", "fast", "clutter20", "occlusion"}) {
     runs.push_back({name, sim::scenarioByName(name), {}, 0});
   }
+  for (const char* name : {"grab", "nograb", "chess"}) {
+    runs.push_back({name, sim::scenarioByName(name), {}, 0});
+  }
   runs.push_back({"slow_glove_error", sim::scenarioByName("slow"), {0.0005, 0.0, 0.0}, 0});
   runs.push_back({"slow_calibration_error", sim::scenarioByName("slow"), {0.0, 0.002, 0.05}, 0});
   return runs;
 }
 
+namespace {
+
+/// Per-run sums of squared errors and counts, turned into RMS values at the end.
+struct Rms {
+  double sum_sq = 0.0;
+  long n = 0;
+  void add(double error) {
+    sum_sq += error * error;
+    ++n;
+  }
+  double value() const { return n > 0 ? std::sqrt(sum_sq / static_cast<double>(n)) : 0.0; }
+};
+
+double angleBetween(const Vec3& a, const Vec3& b) {
+  return std::atan2(a.cross(b).norm(), a.dot(b));
+}
+
+/// Rotation vector of R_a^T R_b: the right-perturbation error taking a to b.
+Vec3 rotationError(const Mat3& a, const Mat3& b) {
+  const Eigen::AngleAxisd error(a.transpose() * b);
+  return error.angle() * error.axis();
+}
+
+constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+
+/// Scores detected events against the scripted instants: a detection inside a gesture's window
+/// matches it (one to one); latency is the detection minus the scripted instant.
+struct EventScore {
+  int detected = 0, truths = 0, matched = 0;
+  double latency_sum_s = 0.0;
+};
+
+template <typename Window, typename Instant>
+EventScore scoreEvents(const std::vector<double>& detections_s,
+                       const std::vector<sim::GrabInterval>& gestures, double duration_s,
+                       Window window, Instant instant) {
+  EventScore score;
+  // Gestures the run cuts off are not scored, and neither are detections from their time on.
+  double scored_until_s = duration_s;
+  for (const sim::GrabInterval& g : gestures) {
+    if (window(g).second > duration_s) scored_until_s = std::min(scored_until_s, g.start_s);
+  }
+  for (const double t : detections_s) score.detected += t < scored_until_s ? 1 : 0;
+  std::vector<bool> used(detections_s.size(), false);
+  for (const sim::GrabInterval& g : gestures) {
+    const auto [from, to] = window(g);
+    if (to > duration_s) continue;
+    ++score.truths;
+    for (size_t k = 0; k < detections_s.size(); ++k) {
+      if (used[k] || detections_s[k] < from || detections_s[k] >= to) continue;
+      used[k] = true;
+      ++score.matched;
+      score.latency_sum_s += detections_s[k] - instant(g);
+      break;
+    }
+  }
+  return score;
+}
+
+}  // namespace
+
 AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig_options,
-                           const ReconstructionOptions& options) {
+                           const TrackerOptions& options) {
   sim::ScenarioSpec spec = run.scenario;
   if (run.frames > 0) spec.frames = run.frames;
   const GloveModel true_glove;
   sim::Simulator simulator(sim::makeRig(rig_options), true_glove, spec);
-  Reconstructor reconstructor(perturbedRig(simulator.rig(), run.perturbation),
-                              perturbedGlove(true_glove, run.perturbation), options);
+  const Rig believed_rig = perturbedRig(simulator.rig(), run.perturbation);
+  const GloveModel believed_glove = perturbedGlove(true_glove, run.perturbation);
+  Reconstructor reconstructor(believed_rig, believed_glove, options.reconstruction);
+  Tracker tracker(believed_rig, believed_glove, options);
 
   AccuracyResult result;
   result.name = run.name.empty() ? spec.name : run.name;
   result.frames = spec.frames;
   result.fps = spec.fps;
   result.exposure_s = spec.exposure_s;
+  result.predict_horizon_s = options.filter.prediction_horizon_s;
 
   std::vector<Image> images;
   std::vector<ImageView> views;
   sim::FrameTruth truth;
   Reconstruction reconstruction;
-  std::vector<double> segment_us, candidates_us, match_us, total_us;
+  std::vector<double> segment_us, candidates_us, match_us, total_us, ekf_us;
   double centroid_sq = 0.0, marker_sq = 0.0, render_ms = 0.0;
+  Rms tip, raw_tip, alpha, beta, predict, predict80, pointing, roll;
+  int tracked = 0;
+  std::vector<double> grabs_s, releases_s;
   const int cameras = simulator.rig().cameraCount();
+  constexpr double kLongHorizon_s = 0.08;
 
   for (int index = 0; index < spec.frames; ++index) {
     const auto render_start = std::chrono::steady_clock::now();
@@ -135,6 +207,36 @@ AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig
       ++result.eligible_frames;
       if (chain.full() && !swapped) ++result.full_chain_frames;
     }
+    const Vec3 true_tip = truth.T_world_tip.translation();
+    if (chain.full()) {
+      raw_tip.add((tipPose(believed_glove, chainPoseFromMarkers(chain.positions)).translation() - true_tip).norm());
+    }
+
+    // Tracking on the same frame.
+    const TrackStep& step = tracker.process(truth.t_ns, views);
+    ekf_us.push_back(step.filter_us);
+    if (step.grab.event.type == GrabEventType::kGrab) grabs_s.push_back(1e-9 * static_cast<double>(step.grab.event.t_ns));
+    if (step.grab.event.type == GrabEventType::kRelease) releases_s.push_back(1e-9 * static_cast<double>(step.grab.event.t_ns));
+    const FilterOutput& out = step.filter;
+    if (out.state == TrackingState::kLost) continue;
+    const double tip_error = (out.tip.translation() - true_tip).norm();
+    tip.add(tip_error);
+    alpha.add(radToDeg(out.pose.alpha - truth.pose.alpha));
+    beta.add(radToDeg(out.pose.beta - truth.pose.beta));
+    pointing.add(radToDeg(angleBetween(out.tip.linear().col(0), truth.T_world_tip.linear().col(0))));
+    if (truth.pose.alpha + truth.pose.beta >= degToRad(20.0)) {
+      roll.add(radToDeg(rotationError(truth.T_world_tip.linear(), out.tip.linear()).x()));
+    }
+    if (out.state != TrackingState::kTracking) continue;
+    if (tip_error <= kSwapDistance) ++tracked;
+    const double predicted_s = 1e-9 * static_cast<double>(out.predicted_t);
+    predict.add((out.predicted_tip.translation() -
+                 tipPose(true_glove, simulator.script().sample(predicted_s).pose).translation()).norm());
+    const FilterState far = propagateState(tracker.filter().state(), kLongHorizon_s,
+                                           tracker.filter().options().process.joint_model);
+    const double far_s = 1e-9 * static_cast<double>(truth.t_ns) + kLongHorizon_s;
+    predict80.add((tipPose(believed_glove, chainPose(far)).translation() -
+                   tipPose(true_glove, simulator.script().sample(far_s).pose).translation()).norm());
   }
 
   auto rms = [](double sum_sq, long n) { return n > 0 ? std::sqrt(sum_sq / static_cast<double>(n)) : 0.0; };
@@ -148,6 +250,78 @@ AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig
   result.match_us = percentiles(match_us);
   result.reconstruct_us = percentiles(total_us);
   result.render_ms_mean = spec.frames > 0 ? render_ms / spec.frames : 0.0;
+
+  result.tip_rmse_mm = 1000.0 * tip.value();
+  result.tip_samples = tip.n;
+  result.raw_tip_rmse_mm = 1000.0 * raw_tip.value();
+  result.raw_tip_samples = raw_tip.n;
+  result.alpha_rmse_deg = alpha.value();
+  result.beta_rmse_deg = beta.value();
+  result.pointing_rmse_deg = pointing.value();
+  result.roll_rmse_deg = roll.value();
+  result.roll_samples = roll.n;
+  result.tracked_fraction = spec.frames > 0 ? static_cast<double>(tracked) / spec.frames : 0.0;
+  result.predict_rmse_mm = 1000.0 * predict.value();
+  result.predict80_rmse_mm = 1000.0 * predict80.value();
+  result.ekf_step_us = percentiles(ekf_us);
+
+  const double duration_s = spec.durationSeconds();
+  const auto& gestures = simulator.script().grabs();
+  const EventScore grab = scoreEvents(
+      grabs_s, gestures, duration_s,
+      [](const sim::GrabInterval& g) { return std::pair{g.start_s, g.stretch_start_s}; },
+      [](const sim::GrabInterval& g) { return g.grabInstant(); });
+  const EventScore release = scoreEvents(
+      releases_s, gestures, duration_s,
+      [](const sim::GrabInterval& g) { return std::pair{g.stretch_start_s, g.end_s + 0.3}; },
+      [](const sim::GrabInterval& g) { return g.releaseInstant(); });
+  result.grab_events = grab.detected;
+  result.release_events = release.detected;
+  result.true_grabs = grab.truths;
+  result.grab_precision = grab.detected > 0 ? static_cast<double>(grab.matched) / grab.detected : kNan;
+  result.grab_recall = grab.truths > 0 ? static_cast<double>(grab.matched) / grab.truths : kNan;
+  result.grab_latency_frames = grab.matched > 0 ? grab.latency_sum_s / grab.matched * spec.fps : kNan;
+  result.release_latency_frames =
+      release.matched > 0 ? release.latency_sum_s / release.matched * spec.fps : kNan;
+  return result;
+}
+
+AccuracyResult runNees(const std::string& scenario, int runs, int frames,
+                       const sim::SimRigOptions& rig_options, const TrackerOptions& options) {
+  AccuracyResult result;
+  result.name = scenario + "_nees";
+  result.nees_runs = runs;
+  double pos_sum = 0.0, rot_sum = 0.0;
+  long samples = 0;
+  const GloveModel glove;
+  std::vector<Image> images;
+  std::vector<ImageView> views;
+  sim::FrameTruth truth;
+  for (int run = 0; run < runs; ++run) {
+    sim::ScenarioSpec spec = sim::scenarioByName(scenario);
+    spec.frames = frames;
+    spec.seed = 1000 + static_cast<std::uint64_t>(run);
+    sim::Simulator simulator(sim::makeRig(rig_options), glove, spec);
+    Tracker tracker(simulator.rig(), glove, options);
+    for (int index = 0; index < frames; ++index) {
+      simulator.render(index, images, truth);
+      views.clear();
+      for (const Image& image : images) views.push_back(image.view());
+      const FilterOutput& out = tracker.process(truth.t_ns, views).filter;
+      if (out.state != TrackingState::kTracking) continue;
+      const Vec3 e = out.tip.translation() - truth.T_world_tip.translation();
+      pos_sum += e.dot(out.tip_position_covariance.ldlt().solve(e));
+      const Vec3 d = rotationError(out.pose.T_world_base.linear(), truth.pose.T_world_base.linear());
+      rot_sum += d.dot(out.orientation_covariance.ldlt().solve(d));
+      ++samples;
+    }
+    result.frames += frames;
+  }
+  result.nees_pos_mean = samples > 0 ? pos_sum / static_cast<double>(samples) : kNan;
+  result.nees_rot_mean = samples > 0 ? rot_sum / static_cast<double>(samples) : kNan;
+  // The mean over `runs` independent runs of a 3-dof NEES lies in chi2(3·runs)/runs with 95 %.
+  result.nees_band_low = chiSquareQuantile(0.025, 3 * runs) / runs;
+  result.nees_band_high = chiSquareQuantile(0.975, 3 * runs) / runs;
   return result;
 }
 
@@ -184,6 +358,31 @@ std::string accuracyJson(const std::vector<AccuracyResult>& results, const std::
         {"reconstruct_p50_us", number(r.reconstruct_us.p50)},
         {"reconstruct_p99_us", number(r.reconstruct_us.p99)},
         {"render_ms_mean", number(r.render_ms_mean)},
+        {"tip_rmse_mm", number(r.tip_rmse_mm)},
+        {"raw_tip_rmse_mm", number(r.raw_tip_rmse_mm)},
+        {"alpha_rmse_deg", number(r.alpha_rmse_deg)},
+        {"beta_rmse_deg", number(r.beta_rmse_deg)},
+        {"tracked_fraction", number(r.tracked_fraction)},
+        {"predict_horizon_s", number(r.predict_horizon_s)},
+        {"predict_rmse_mm", number(r.predict_rmse_mm)},
+        {"predict80_rmse_mm", number(r.predict80_rmse_mm)},
+        {"pointing_rmse_deg", number(r.pointing_rmse_deg)},
+        {"roll_rmse_deg", number(r.roll_rmse_deg)},
+        {"grab_events", std::to_string(r.grab_events)},
+        {"release_events", std::to_string(r.release_events)},
+        {"true_grabs", std::to_string(r.true_grabs)},
+        {"grab_precision", number(r.grab_precision)},
+        {"grab_recall", number(r.grab_recall)},
+        {"grab_latency_frames", number(r.grab_latency_frames)},
+        {"grab_latency_ms", number(r.grab_latency_frames / r.fps * 1e3)},
+        {"release_latency_frames", number(r.release_latency_frames)},
+        {"ekf_step_p50_us", number(r.ekf_step_us.p50)},
+        {"ekf_step_p99_us", number(r.ekf_step_us.p99)},
+        {"nees_pos_mean", number(r.nees_pos_mean)},
+        {"nees_rot_mean", number(r.nees_rot_mean)},
+        {"nees_runs", std::to_string(r.nees_runs)},
+        {"nees_band_low", number(r.nees_band_low)},
+        {"nees_band_high", number(r.nees_band_high)},
     };
     json += (i ? ",\n" : "\n") + std::string("    \"") + r.name + "\": {";
     for (size_t f = 0; f < fields.size(); ++f) {
@@ -201,11 +400,43 @@ std::string accuracyTable(const std::vector<AccuracyResult>& results) {
       "|---|---|---|---|---|---|---|---|---|---|\n";
   char line[512];
   for (const AccuracyResult& r : results) {
+    if (r.nees_runs > 0) continue;
     std::snprintf(line, sizeof line,
                   "| %s | %d | %d | %.4f | %.4f | %.5f | %d | %.0f / %.0f | %.1f / %.1f | %.1f / %.1f |\n",
                   r.name.c_str(), r.frames, r.eligible_frames, r.centroid_rmse_px, r.marker_rmse_mm,
                   r.full_chain_fraction, r.identity_swaps, r.segment_us.p50, r.segment_us.p99,
                   r.candidates_us.p50, r.candidates_us.p99, r.match_us.p50, r.match_us.p99);
+    table += line;
+  }
+  return table;
+}
+
+std::string trackingTable(const std::vector<AccuracyResult>& results) {
+  std::string table =
+      "| scenario | tip RMSE mm | raw tip RMSE mm | α / β RMSE ° | pointing / roll RMSE ° | "
+      "tracked | predict 50 / 80 ms RMSE mm | grabs (true) | precision / recall | grab / release "
+      "latency frames | EKF step p50/p99 µs |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|\n";
+  char line[640];
+  for (const AccuracyResult& r : results) {
+    if (r.nees_runs > 0) continue;
+    std::snprintf(line, sizeof line,
+                  "| %s | %.3f | %.3f | %.2f / %.2f | %.2f / %.2f | %.4f | %.2f / %.2f | %d (%d) | "
+                  "%.2f / %.2f | %.1f / %.1f | %.1f / %.1f |\n",
+                  r.name.c_str(), r.tip_rmse_mm, r.raw_tip_rmse_mm, r.alpha_rmse_deg,
+                  r.beta_rmse_deg, r.pointing_rmse_deg, r.roll_rmse_deg, r.tracked_fraction,
+                  r.predict_rmse_mm, r.predict80_rmse_mm, r.grab_events, r.true_grabs,
+                  r.grab_precision, r.grab_recall, r.grab_latency_frames, r.release_latency_frames,
+                  r.ekf_step_us.p50, r.ekf_step_us.p99);
+    table += line;
+  }
+  for (const AccuracyResult& r : results) {
+    if (r.nees_runs == 0) continue;
+    std::snprintf(line, sizeof line,
+                  "\nNEES over %d seeded runs (%d frames in all): position %.3f, orientation %.3f; "
+                  "95 %% band for the mean of %d runs of 3 dof: [%.3f, %.3f].\n",
+                  r.nees_runs, r.frames, r.nees_pos_mean, r.nees_rot_mean, r.nees_runs,
+                  r.nees_band_low, r.nees_band_high);
     table += line;
   }
   return table;

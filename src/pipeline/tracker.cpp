@@ -1,5 +1,6 @@
 #include "fingertrack/pipeline/tracker.hpp"
 
+#include <chrono>
 #include <limits>
 
 namespace fingertrack {
@@ -14,6 +15,10 @@ Violations TrackerOptions::validate() const {
     v.key = "filter." + v.key;
     all.push_back(std::move(v));
   }
+  for (Violation v : grab.validate()) {
+    v.key = "grab." + v.key;
+    all.push_back(std::move(v));
+  }
   Checks checks;
   checks.positive("image_association_px", image_association_px);
   for (Violation& v : checks.take()) all.push_back(std::move(v));
@@ -24,6 +29,7 @@ Tracker::Tracker(Rig rig, GloveModel glove, TrackerOptions options)
     : options_((throwIfInvalid("tracker options", options.validate()), std::move(options))),
       reconstructor_(rig, glove, options_.reconstruction),
       filter_(glove, rig, options_.filter),
+      grab_(options_.grab),
       blob_used_(static_cast<size_t>(rig.cameraCount())) {}
 
 const TrackStep& Tracker::process(TimeNs t, std::span<const ImageView> images) {
@@ -46,7 +52,12 @@ const TrackStep& Tracker::process(TimeNs t, std::span<const ImageView> images) {
     if (chain.found(k)) m.markers[i] = chain.positions[i];
   }
   if (predicted && !chain.full()) addSingleCameraObservations(*predicted);
+  const auto filter_start = std::chrono::steady_clock::now();
   step_.filter = filter_.step(m);
+  step_.filter_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() -
+                                                              filter_start).count();
+  step_.grab = grab_.update(t, step_.filter.pose.alpha, step_.filter.tip.translation(),
+                            step_.filter.state != TrackingState::kLost);
   return step_;
 }
 

@@ -177,7 +177,7 @@ void MotionScript::buildFlexCycles() {
     f.stretch_start_s = f.bend_end_s + spec_.hold_duration_s * rng.uniform(0.7, 1.3);
     f.stretch_end_s = f.stretch_start_s + spec_.bend_duration_s;
     flex_.push_back(f);
-    if (spec_.flex_grabs) grabs_.push_back({f.bend_start_s, f.stretch_end_s});
+    if (spec_.flex_grabs) grabs_.push_back({f.bend_start_s, f.stretch_end_s, f.bend_end_s, f.stretch_start_s});
     t = f.stretch_end_s + spec_.rest_duration_s * rng.uniform(0.7, 1.3);
   }
 }
@@ -228,7 +228,7 @@ void MotionScript::buildChess() {
     f.stretch_end_s = t + spec_.bend_duration_s;
     t = f.stretch_end_s;
     flex_.push_back(f);
-    grabs_.push_back({f.bend_start_s, f.stretch_end_s});
+    grabs_.push_back({f.bend_start_s, f.stretch_end_s, f.bend_end_s, f.stretch_start_s});
     moveTo(baseFor(m.to, kHoverHeight, rest), kVerticalMove_s);
     t += 0.3;
   }

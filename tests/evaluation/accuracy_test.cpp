@@ -57,3 +57,49 @@ TEST(Accuracy, JsonHasTheKeysOfIssue2) {
 
 }  // namespace
 }  // namespace fingertrack::evaluation
+
+namespace fingertrack::evaluation {
+namespace {
+
+// Issue 3's goals for the tracker, on shortened runs of the benchmark's scenarios.
+AccuracyResult trackedRun(const std::string& name, int frames) {
+  AccuracyRun run = shortRun(name);
+  run.frames = frames;
+  return runAccuracy(run);
+}
+
+TEST(Tracking, FilterBeatsRawMarkersAndMeetsTheAccuracyGoals) {
+  for (const char* name : {"static", "slow", "fast", "clutter20", "occlusion", "grab", "nograb", "chess"}) {
+    const AccuracyResult r = trackedRun(name, 900);
+    EXPECT_LE(r.tip_rmse_mm, r.raw_tip_rmse_mm) << name;
+    EXPECT_LE(r.pointing_rmse_deg, 0.5) << name;
+    EXPECT_LE(r.roll_rmse_deg, 1.0) << name;
+    EXPECT_LE(r.alpha_rmse_deg, 0.5) << name;
+    EXPECT_LE(r.beta_rmse_deg, 0.5) << name;
+    EXPECT_GT(r.tip_samples, 800) << name;
+    const std::string scenario = name;
+    const double tip_goal_mm = scenario == "static" || scenario == "slow" ? 0.3 : 1.0;
+    if (scenario == "static" || scenario == "slow" || scenario == "fast") {
+      EXPECT_LE(r.tip_rmse_mm, tip_goal_mm) << name;
+    }
+  }
+}
+
+TEST(Tracking, OcclusionPatternsAreTrackedThroughout) {
+  const AccuracyResult occlusion = trackedRun("occlusion", 1200);
+  const AccuracyResult slow = trackedRun("slow", 1200);
+  EXPECT_EQ(occlusion.tracked_fraction, 1.0);
+  EXPECT_LE(occlusion.tip_rmse_mm, 2.0 * slow.tip_rmse_mm);
+}
+
+TEST(Tracking, GrabsDetectedWithoutFalseEventsAndQuickly) {
+  const AccuracyResult grab = trackedRun("grab", 1500);
+  ASSERT_GE(grab.true_grabs, 3);
+  EXPECT_EQ(grab.grab_precision, 1.0);
+  EXPECT_EQ(grab.grab_recall, 1.0);
+  EXPECT_LE(grab.grab_latency_frames, 2.0);
+  EXPECT_EQ(trackedRun("nograb", 1500).grab_events, 0);
+}
+
+}  // namespace
+}  // namespace fingertrack::evaluation

@@ -16,6 +16,9 @@ namespace {
 
 using namespace fingertrack;
 
+/// Frames of each seeded NEES run of `slow` (2.5 s at 120 fps).
+constexpr int kNeesFramesPerRun = 300;
+
 std::string machineDescription() {
   std::ifstream cpuinfo("/proc/cpuinfo");
   std::string line, model = "unknown CPU";
@@ -37,8 +40,8 @@ void writeFile(const std::string& path, const std::string& text) {
   if (!out) throw InputError(path, "", "", "cannot be written");
 }
 
-int runAccuracyCommand(const std::vector<std::string>& names, int frames, const std::string& json,
-                       const std::string& markdown) {
+int runAccuracyCommand(const std::vector<std::string>& names, int frames, int nees_runs,
+                       const std::string& json, const std::string& markdown) {
   std::vector<evaluation::AccuracyRun> runs;
   for (evaluation::AccuracyRun& run : evaluation::defaultAccuracyRuns()) {
     if (names.empty() || std::find(names.begin(), names.end(), run.name) != names.end()) {
@@ -60,9 +63,15 @@ int runAccuracyCommand(const std::vector<std::string>& names, int frames, const 
     results.push_back(evaluation::runAccuracy(run));
     std::cerr << " " << results.back().frames << " frames\n";
   }
+  if (nees_runs > 0) {
+    std::cerr << "running NEES over " << nees_runs << " seeded runs of slow ..." << std::flush;
+    results.push_back(evaluation::runNees("slow", nees_runs, kNeesFramesPerRun));
+    std::cerr << " done\n";
+  }
   const std::string machine = machineDescription();
   const std::string table = evaluation::accuracyTable(results);
-  std::cout << table;
+  const std::string tracking = evaluation::trackingTable(results);
+  std::cout << table << "\n" << tracking;
   if (!json.empty()) writeFile(json, evaluation::accuracyJson(results, machine));
   if (!markdown.empty()) {
     std::ostringstream doc;
@@ -77,7 +86,17 @@ int runAccuracyCommand(const std::vector<std::string>& names, int frames, const 
         << "with an identified marker more than 5 mm from its own true marker. `slow_glove_error`\n"
         << "gives the tracker link lengths 0.5 mm off; `slow_calibration_error` a calibration with\n"
         << "0.2 % focal and 0.05° rotation error. Timings are per stereo pair on one core.\n\n"
-        << table;
+        << table
+        << "\n## Tracking (issue 3)\n\n"
+        << "The tracker on the same frames: the filter's prediction is the matcher's prior, markers\n"
+        << "the chain misses are looked for as single-camera blobs near their predicted pixels, the\n"
+        << "EKF is updated and the grab gesture read from its flexion. `tip` is the fingertip hot spot\n"
+        << "of every published pose (tracking or predicting); `raw tip` the same point from the raw\n"
+        << "full chain without prior or filter. `tracked` = frames published as tracking with the tip\n"
+        << "within 5 mm, over all frames. Roll only counts frames with α + β ≥ 20°. Grab truth is the\n"
+        << "script's gesture timeline: a GRAB is dated at the middle of the scripted bend, a RELEASE at\n"
+        << "the middle of the stretch; latency = detection − that instant (negative: early).\n\n"
+        << tracking;
     writeFile(markdown, doc.str());
   }
   return 0;
@@ -90,11 +109,14 @@ int main(int argc, char** argv) {
   app.require_subcommand(0, 1);
   std::vector<std::string> names;
   int frames = 0;
+  int nees_runs = 50;
   std::string json, markdown;
   CLI::App* accuracy = app.add_subcommand("accuracy", "reconstruction accuracy per scenario (default)");
   for (CLI::App* command : {static_cast<CLI::App*>(&app), accuracy}) {
     command->add_option("--scenario", names, "scenario to run (repeatable; default: all)");
     command->add_option("--frames", frames, "frames per scenario (default: each scenario's own)")
+        ->check(CLI::NonNegativeNumber);
+    command->add_option("--nees-runs", nees_runs, "seeded runs of slow for the NEES (0: skip)")
         ->check(CLI::NonNegativeNumber);
     command->add_option("--json", json, "write the results as JSON to this file");
     command->add_option("--markdown", markdown, "write docs/benchmarks.md-style Markdown to this file");
@@ -106,7 +128,7 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : kExitBadInput;
   }
   try {
-    return runAccuracyCommand(names, frames, json, markdown);
+    return runAccuracyCommand(names, frames, nees_runs, json, markdown);
   } catch (const InputError& e) {
     std::cerr << "fingertrack-bench: " << e.what() << "\n";
     return kExitBadInput;

@@ -4,7 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "fingertrack/pipeline/reconstruction.hpp"
+#include "fingertrack/pipeline/tracker.hpp"
 #include "fingertrack/sim/simulator.hpp"
 
 namespace fingertrack::evaluation {
@@ -49,19 +49,62 @@ struct AccuracyResult {
   int identity_swaps = 0;
   Percentiles segment_us, candidates_us, match_us, reconstruct_us;
   double render_ms_mean = 0.0;
+
+  // Tracking (issue 3): the tracker (prior → reconstruction → filter → gesture) on the same frames.
+  /// Fingertip hot spot of every published pose (tracking or predicting) against the truth.
+  double tip_rmse_mm = 0.0;
+  long tip_samples = 0;
+  /// The same hot spot from the raw full chain (no prior, no filter), over frames that have one.
+  double raw_tip_rmse_mm = 0.0;
+  long raw_tip_samples = 0;
+  double alpha_rmse_deg = 0.0;
+  double beta_rmse_deg = 0.0;
+  /// Frames published as tracking with the tip within 5 mm, over all frames.
+  double tracked_fraction = 0.0;
+  /// Tip predicted to t + the filter's horizon (and to t + 80 ms) against the truth then.
+  double predict_horizon_s = 0.0;
+  double predict_rmse_mm = 0.0;
+  double predict80_rmse_mm = 0.0;
+  /// Angle between estimated and true pointing direction (the distal segment's axis) and, over
+  /// frames with α + β ≥ 20° (roll is unobservable with a straight finger), the roll about it.
+  double pointing_rmse_deg = 0.0;
+  double roll_rmse_deg = 0.0;
+  long roll_samples = 0;
+  int grab_events = 0;
+  int release_events = 0;
+  int true_grabs = 0;
+  double grab_precision = 0.0;
+  double grab_recall = 0.0;
+  /// Mean of (GRAB event − scripted grab instant), frames; likewise for RELEASE.
+  double grab_latency_frames = 0.0;
+  double release_latency_frames = 0.0;
+  Percentiles ekf_step_us;
+  /// Filled by runNees() only.
+  double nees_pos_mean = 0.0;
+  double nees_rot_mean = 0.0;
+  int nees_runs = 0;
+  double nees_band_low = 0.0;
+  double nees_band_high = 0.0;
 };
 
 /// The scenarios fingertrack-bench runs by default, variants included.
 std::vector<AccuracyRun> defaultAccuracyRuns();
 
 AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig_options = {},
-                           const ReconstructionOptions& options = {});
+                           const TrackerOptions& options = {});
+
+/// NEES of tip position and base orientation over `runs` seeded runs of `scenario` with
+/// `frames` frames each; fills the nees_* fields of the returned result (named "<scenario>_nees").
+AccuracyResult runNees(const std::string& scenario, int runs, int frames,
+                       const sim::SimRigOptions& rig_options = {},
+                       const TrackerOptions& options = {});
 
 Percentiles percentiles(std::vector<double> samples);
 
 /// {"scenarios": {"name": {...}, ...}} with flat keys.
 std::string accuracyJson(const std::vector<AccuracyResult>& results, const std::string& machine);
-/// A Markdown table for people.
+/// Markdown tables for people: raw reconstruction, and tracking (with the NEES line).
 std::string accuracyTable(const std::vector<AccuracyResult>& results);
+std::string trackingTable(const std::vector<AccuracyResult>& results);
 
 }  // namespace fingertrack::evaluation

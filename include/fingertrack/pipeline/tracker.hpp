@@ -1,12 +1,13 @@
 #pragma once
 // One tracking step per frame set, in data-flow order: the filter's prediction becomes the
 // matcher's prior (as a value), the reconstruction runs, markers the chain did not identify are
-// looked for as single-camera blobs near their predicted pixels, and the filter is updated.
-// Only the filter keeps state.
+// looked for as single-camera blobs near their predicted pixels, the filter is updated and the
+// grab gesture read from its flexion. Only the filter (and the gesture's hysteresis) keep state.
 #include <span>
 #include <vector>
 
 #include "fingertrack/filter/finger_filter.hpp"
+#include "fingertrack/gesture/grab_detector.hpp"
 #include "fingertrack/pipeline/reconstruction.hpp"
 
 namespace fingertrack {
@@ -14,10 +15,13 @@ namespace fingertrack {
 struct TrackerOptions {
   ReconstructionOptions reconstruction;
   FilterOptions filter;
+  /// A 10 ms dwell (1.2 frames at 120 fps): hysteresis already stops chatter, and the dwell only
+  /// has to reject single-frame spikes, so a longer one would only add latency.
+  GrabOptions grab{.grab_threshold_deg = 55.0, .release_threshold_deg = 40.0, .min_dwell_s = 0.01};
   /// A blob this close to a marker's predicted pixel is that marker's single-camera observation.
   double image_association_px = 3.0;
 
-  /// Keys "reconstruction.…", "filter.…" and the tracker's own.
+  /// Keys "reconstruction.…", "filter.…", "grab.…" and the tracker's own.
   Violations validate() const;
 };
 
@@ -25,6 +29,9 @@ struct TrackStep {
   Reconstruction reconstruction;
   FrameMeasurements measurements;
   FilterOutput filter;
+  GrabDetector::Output grab;
+  /// Wall time of the filter step, microseconds.
+  double filter_us = 0.0;
 };
 
 class Tracker {
@@ -43,6 +50,7 @@ class Tracker {
   TrackerOptions options_;
   Reconstructor reconstructor_;
   FingerFilter filter_;
+  GrabDetector grab_;
   TrackStep step_;
   std::vector<std::vector<bool>> blob_used_;
 };

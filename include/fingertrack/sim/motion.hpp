@@ -34,6 +34,14 @@ struct OcclusionInterval {
 struct GrabInterval {
   double start_s = 0.0;
   double end_s = 0.0;
+  /// The scripted gesture: the bend closes the finger in [start_s, bend_end_s], the stretch
+  /// opens it in [stretch_start_s, end_s]. Benchmarks date the GRAB at the middle of the bend
+  /// and the RELEASE at the middle of the stretch.
+  double bend_end_s = 0.0;
+  double stretch_start_s = 0.0;
+
+  double grabInstant() const { return 0.5 * (start_s + bend_end_s); }
+  double releaseInstant() const { return 0.5 * (stretch_start_s + end_s); }
 };
 
 class MotionScript {
