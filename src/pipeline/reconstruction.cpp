@@ -56,7 +56,11 @@ void Reconstructor::process(std::span<const ImageView> images,
   findStereoCandidates(rig_, 0, 1, out.points[0], out.points[1], options_.epipolar, out.candidates);
   out.times.candidates_us = microsecondsSince(start);
 
-  start = Clock::now();
+  rematch(prior, out);
+}
+
+void Reconstructor::rematch(const std::optional<MarkerPrior>& prior, Reconstruction& out) {
+  const auto start = Clock::now();
   out.chain = matchChain(glove_, out.candidates, options_.matcher, prior, matcher_scratch_);
   out.times.match_us = microsecondsSince(start);
 }

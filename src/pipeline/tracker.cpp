@@ -41,6 +41,13 @@ const TrackStep& Tracker::process(TimeNs t, std::span<const ImageView> images) {
     prior->valid = {true, true, true, true};
   }
   reconstructor_.process(images, prior, step_.reconstruction);
+  // A wrong prediction can gate the true chain away; the chain found without a prior is the
+  // evidence that lets the filter recover.
+  if (prior && !step_.reconstruction.chain.full()) {
+    const ChainMatch with_prior = step_.reconstruction.chain;
+    reconstructor_.rematch(std::nullopt, step_.reconstruction);
+    if (!step_.reconstruction.chain.full()) step_.reconstruction.chain = with_prior;
+  }
 
   FrameMeasurements& m = step_.measurements;
   m = FrameMeasurements{};
@@ -53,7 +60,15 @@ const TrackStep& Tracker::process(TimeNs t, std::span<const ImageView> images) {
   }
   if (predicted && !chain.full()) addSingleCameraObservations(*predicted);
   const auto filter_start = std::chrono::steady_clock::now();
+  const std::int64_t rejected_before = filter_.counters().markers_rejected;
   step_.filter = filter_.step(m);
+  // A full chain is the strongest evidence the tracker gets: when the filter rejects part of one,
+  // the filter, not the chain, has lost the finger, so it restarts from the chain.
+  if (chain.full() && filter_.counters().markers_rejected > rejected_before &&
+      filter_.start(m.markers, t)) {
+    step_.filter = filter_.output();
+    ++restarts_on_disagreement_;
+  }
   step_.filter_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() -
                                                               filter_start).count();
   step_.grab = grab_.update(t, step_.filter.pose.alpha, step_.filter.tip.translation(),

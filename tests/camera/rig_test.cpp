@@ -88,7 +88,8 @@ struct BadCalibration {
 class StereoCalibrationRejects : public ::testing::TestWithParam<BadCalibration> {};
 
 TEST_P(StereoCalibrationRejects, OneLineNamingFileKeyAndRule) {
-  const std::string good_path = tempPath("good");
+  // Per-case file names: ctest runs the cases in parallel.
+  const std::string good_path = tempPath("good_" + GetParam().name);
   saveStereoCalibration(good_path, testRig());
   std::ifstream in(good_path);
   const std::string good((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

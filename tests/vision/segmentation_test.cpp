@@ -497,15 +497,15 @@ void drawDisc(Image& image, double cx, double cy, double radius, std::uint8_t va
 
 TEST(SegmentationLimits, DefaultsKeepABallAndRejectALineAStreakAndARing) {
   Image image = canvas(200, 100);
-  drawDisc(image, 20, 20, 4, 200);                                     // ball
-  for (int i = 0; i < 25; ++i) image.row(50 + i)[10 + i] = 200;        // diagonal line
+  drawDisc(image, 20, 20, 4, 250);                                     // ball
+  for (int i = 0; i < 25; ++i) image.row(50 + i)[10 + i] = 250;        // diagonal line
   for (int y = 10; y < 13; ++y) {
-    for (int x = 60; x < 100; ++x) image.row(y)[x] = 200;              // streak 40×3
+    for (int x = 60; x < 100; ++x) image.row(y)[x] = 250;              // streak 40×3
   }
   for (int y = 0; y < 100; ++y) {
     for (int x = 100; x < 200; ++x) {
       const double r = std::hypot(x - 150, y - 50);
-      if (r >= 14 && r <= 15.5) image.row(y)[x] = 200;                  // thin ring
+      if (r >= 14 && r <= 15.5) image.row(y)[x] = 250;                  // thin ring
     }
   }
   const std::vector<Blob> kept = segmentAll(image, SegmentOptions{});
@@ -545,8 +545,8 @@ TEST(SegmentationLimits, AreaLimitsRejectHotPixelsAndFloods) {
   Image image = canvas(300, 120);
   image.row(5)[5] = 255;                 // hot pixel
   image.row(5)[50] = image.row(5)[51] = 255;  // two hot pixels
-  drawDisc(image, 30, 60, 3, 200);       // small ball, 29 px
-  drawDisc(image, 200, 60, 40, 200);     // flood, ≈ 5000 px
+  drawDisc(image, 30, 60, 3, 250);       // small ball, 29 px
+  drawDisc(image, 200, 60, 40, 250);     // flood, ≈ 5000 px
   const std::vector<Blob> kept = segmentAll(image, SegmentOptions{});
   ASSERT_EQ(kept.size(), 1u);
   EXPECT_EQ(kept[0].area_px, 29);

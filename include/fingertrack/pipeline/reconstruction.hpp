@@ -50,6 +50,8 @@ class Reconstructor {
   /// One image per camera of the rig, in rig order. Never throws.
   void process(std::span<const ImageView> images, const std::optional<MarkerPrior>& prior,
                Reconstruction& out);
+  /// Runs only the chain matcher again on out's candidates, with another prior. Never throws.
+  void rematch(const std::optional<MarkerPrior>& prior, Reconstruction& out);
 
   const Rig& rig() const { return rig_; }
   const GloveModel& glove() const { return glove_; }

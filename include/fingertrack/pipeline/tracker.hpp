@@ -3,6 +3,7 @@
 // matcher's prior (as a value), the reconstruction runs, markers the chain did not identify are
 // looked for as single-camera blobs near their predicted pixels, the filter is updated and the
 // grab gesture read from its flexion. Only the filter (and the gesture's hysteresis) keep state.
+#include <cstdint>
 #include <span>
 #include <vector>
 
@@ -43,6 +44,8 @@ class Tracker {
   const TrackStep& process(TimeNs t, std::span<const ImageView> images);
 
   const FingerFilter& filter() const { return filter_; }
+  /// Times the filter was restarted because it rejected markers of a full chain.
+  std::int64_t restartsOnDisagreement() const { return restarts_on_disagreement_; }
 
  private:
   void addSingleCameraObservations(const MarkerSet& predicted);
@@ -53,6 +56,7 @@ class Tracker {
   GrabDetector grab_;
   TrackStep step_;
   std::vector<std::vector<bool>> blob_used_;
+  std::int64_t restarts_on_disagreement_ = 0;
 };
 
 }  // namespace fingertrack
