@@ -62,9 +62,12 @@ const TrackStep& Tracker::process(TimeNs t, std::span<const ImageView> images) {
   const auto filter_start = std::chrono::steady_clock::now();
   const std::int64_t rejected_before = filter_.counters().markers_rejected;
   step_.filter = filter_.step(m);
-  // A full chain is the strongest evidence the tracker gets: when the filter rejects part of one,
-  // the filter, not the chain, has lost the finger, so it restarts from the chain.
-  if (chain.full() && filter_.counters().markers_rejected > rejected_before &&
+  // A full chain is the strongest evidence the tracker gets: when the filter rejects most of one,
+  // the filter, not the chain, has lost the finger, so it restarts from the chain. One rejected
+  // marker is more likely a marker biased by a neighbouring glint, which the filter rightly drops.
+  constexpr std::int64_t kRejectedMarkersForRestart = 2;
+  if (chain.full() &&
+      filter_.counters().markers_rejected - rejected_before >= kRejectedMarkersForRestart &&
       filter_.start(m.markers, t)) {
     step_.filter = filter_.output();
     ++restarts_on_disagreement_;

@@ -38,11 +38,12 @@ struct Blob {
 struct SegmentOptions {
   /// Pixels strictly brighter than this belong to blobs. 0..254. Retroreflective balls
   /// saturate, but their halo reaches ~18 % of the peak (docs/realism.md), and at low thresholds
-  /// the halos and blurred edges of two neighbouring blobs bridge them into one. 200 keeps a ball
-  /// apart from a neighbouring ball or glint down to about the 1 px gap that counts as merged (at
-  /// 140, 0.2 % of cluttered frames still merged; at 180, 0.1 % of bent-finger frames), stays
-  /// above a lit room's background and costs little centroid accuracy (fingertrack-bench).
-  int threshold = 200;
+  /// the halos and blurred edges of two neighbouring blobs bridge them into one. 190 keeps a ball
+  /// apart from a neighbouring ball or glint down to about the 1 px gap that counts as merged
+  /// (at 140, 0.2 % of cluttered frames still merged; at 180, 0.1 % of bent-finger frames) and
+  /// stays above a lit room's background; higher thresholds cost centroid accuracy (at 200 the
+  /// chess scenario's centroids pass 0.1 px RMS). fingertrack-bench measures all of it.
+  int threshold = 190;
   int min_area_px = 3;
   int max_area_px = 4000;
   /// major_axis / minor_axis above this is not a ball (streaks, text strokes, cable glints).
