@@ -160,6 +160,8 @@ AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig
   Rms tip, raw_tip, alpha, beta, predict, predict80, pointing, roll;
   int tracked = 0;
   std::vector<double> grabs_s, releases_s;
+  std::vector<FrameMeasurements> measurements;
+  measurements.reserve(static_cast<size_t>(spec.frames));
   const int cameras = simulator.rig().cameraCount();
   constexpr double kLongHorizon_s = 0.08;
 
@@ -215,6 +217,7 @@ AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig
     // Tracking on the same frame.
     const TrackStep& step = tracker.process(truth.t_ns, views);
     ekf_us.push_back(step.filter_us);
+    measurements.push_back(step.measurements);
     if (step.grab.event.type == GrabEventType::kGrab) grabs_s.push_back(1e-9 * static_cast<double>(step.grab.event.t_ns));
     if (step.grab.event.type == GrabEventType::kRelease) releases_s.push_back(1e-9 * static_cast<double>(step.grab.event.t_ns));
     const FilterOutput& out = step.filter;
@@ -263,7 +266,17 @@ AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig
   result.tracked_fraction = spec.frames > 0 ? static_cast<double>(tracked) / spec.frames : 0.0;
   result.predict_rmse_mm = 1000.0 * predict.value();
   result.predict80_rmse_mm = 1000.0 * predict80.value();
-  result.ekf_step_us = percentiles(ekf_us);
+  result.ekf_step_pipeline_us = percentiles(ekf_us);
+  FingerFilter replay(believed_glove, believed_rig, options.filter);
+  std::vector<double> replay_us;
+  replay_us.reserve(measurements.size());
+  for (const FrameMeasurements& frame : measurements) {
+    const auto step_start = std::chrono::steady_clock::now();
+    replay.step(frame);
+    replay_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() -
+                                                                  step_start).count());
+  }
+  result.ekf_step_us = percentiles(replay_us);
 
   const double duration_s = spec.durationSeconds();
   const auto& gestures = simulator.script().grabs();
@@ -378,6 +391,8 @@ std::string accuracyJson(const std::vector<AccuracyResult>& results, const std::
         {"release_latency_frames", number(r.release_latency_frames)},
         {"ekf_step_p50_us", number(r.ekf_step_us.p50)},
         {"ekf_step_p99_us", number(r.ekf_step_us.p99)},
+        {"ekf_step_pipeline_p50_us", number(r.ekf_step_pipeline_us.p50)},
+        {"ekf_step_pipeline_p99_us", number(r.ekf_step_pipeline_us.p99)},
         {"nees_pos_mean", number(r.nees_pos_mean)},
         {"nees_rot_mean", number(r.nees_rot_mean)},
         {"nees_runs", std::to_string(r.nees_runs)},
@@ -415,19 +430,20 @@ std::string trackingTable(const std::vector<AccuracyResult>& results) {
   std::string table =
       "| scenario | tip RMSE mm | raw tip RMSE mm | α / β RMSE ° | pointing / roll RMSE ° | "
       "tracked | predict 50 / 80 ms RMSE mm | grabs (true) | precision / recall | grab / release "
-      "latency frames | EKF step p50/p99 µs |\n"
+      "latency frames | EKF step p50/p99 µs (in pipeline) |\n"
       "|---|---|---|---|---|---|---|---|---|---|---|\n";
   char line[640];
   for (const AccuracyResult& r : results) {
     if (r.nees_runs > 0) continue;
     std::snprintf(line, sizeof line,
                   "| %s | %.3f | %.3f | %.2f / %.2f | %.2f / %.2f | %.4f | %.2f / %.2f | %d (%d) | "
-                  "%.2f / %.2f | %.1f / %.1f | %.1f / %.1f |\n",
+                  "%.2f / %.2f | %.1f / %.1f | %.1f / %.1f (%.1f / %.1f) |\n",
                   r.name.c_str(), r.tip_rmse_mm, r.raw_tip_rmse_mm, r.alpha_rmse_deg,
                   r.beta_rmse_deg, r.pointing_rmse_deg, r.roll_rmse_deg, r.tracked_fraction,
                   r.predict_rmse_mm, r.predict80_rmse_mm, r.grab_events, r.true_grabs,
                   r.grab_precision, r.grab_recall, r.grab_latency_frames, r.release_latency_frames,
-                  r.ekf_step_us.p50, r.ekf_step_us.p99);
+                  r.ekf_step_us.p50, r.ekf_step_us.p99, r.ekf_step_pipeline_us.p50,
+                  r.ekf_step_pipeline_us.p99);
     table += line;
   }
   for (const AccuracyResult& r : results) {

@@ -78,7 +78,11 @@ struct AccuracyResult {
   /// Mean of (GRAB event − scripted grab instant), frames; likewise for RELEASE.
   double grab_latency_frames = 0.0;
   double release_latency_frames = 0.0;
+  /// FingerFilter::step() replayed on this run's measurements in a loop of its own, and inside
+  /// the pipeline (where rendering and segmentation of 2.6 MB per pair have just evicted the
+  /// filter's code and data from the caches).
   Percentiles ekf_step_us;
+  Percentiles ekf_step_pipeline_us;
   /// Filled by runNees() only.
   double nees_pos_mean = 0.0;
   double nees_rot_mean = 0.0;
