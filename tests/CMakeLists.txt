@@ -1,5 +1,8 @@
 include(GoogleTest)
 
+set(FT_TEST_TMPDIR "${CMAKE_BINARY_DIR}/test-tmp")
+file(MAKE_DIRECTORY "${FT_TEST_TMPDIR}")
+
 # ft_add_test(NAME SOURCES ... DEPS ...): one GoogleTest binary, each TEST a CTest test.
 function(ft_add_test name)
   cmake_parse_arguments(arg "" "" "SOURCES;DEPS" ${ARGN})
@@ -7,7 +10,9 @@ function(ft_add_test name)
   target_link_libraries(${name} PRIVATE ${arg_DEPS} GTest::gtest GTest::gtest_main ft_warnings)
   target_compile_definitions(${name} PRIVATE
     FT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FT_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # Temporary files of the tests stay inside the build tree, not in the machine's /tmp.
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+    PROPERTIES TIMEOUT 600 ENVIRONMENT "TMPDIR=${FT_TEST_TMPDIR}")
 endfunction()
 
 add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
