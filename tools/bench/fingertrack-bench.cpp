@@ -115,17 +115,18 @@ int main(int argc, char** argv) {
   for (CLI::App* command : {static_cast<CLI::App*>(&app), accuracy}) {
     command->add_option("--scenario", names, "scenario to run (repeatable; default: all)");
     command->add_option("--frames", frames, "frames per scenario (default: each scenario's own)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(CLI::Range(0, 10'000'000));
     command->add_option("--nees-runs", nees_runs, "seeded runs of slow for the NEES (0: skip)")
-        ->check(CLI::NonNegativeNumber);
+        ->check(CLI::Range(0, 10'000));
     command->add_option("--json", json, "write the results as JSON to this file");
     command->add_option("--markdown", markdown, "write docs/benchmarks.md-style Markdown to this file");
   }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : kExitBadInput;
+    if (e.get_exit_code() == 0) return app.exit(e);
+    std::cerr << "fingertrack-bench: " << e.what() << '\n';
+    return kExitBadInput;
   }
   try {
     return runAccuracyCommand(names, frames, nees_runs, json, markdown);

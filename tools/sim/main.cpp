@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
   CLI::App* live = app.add_subcommand("live", "play a scenario in real time through the reconstruction pipeline");
   live->add_option("--scenario", live_options.scenario, "scenario name (default: chess)");
   live->add_option("--seconds", live_options.seconds, "stop after this many seconds (default: run until Ctrl-C)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, 1e7));
 
   try {
     app.parse(argc, argv);
