@@ -8,12 +8,6 @@
 namespace fingertrack {
 namespace {
 
-Mat3 skew(const Vec3& v) {
-  Mat3 s;
-  s << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return s;
-}
-
 constexpr double kRotationTolerance = 1e-6;
 constexpr double kMinBaseline = 1e-3;
 

@@ -12,12 +12,6 @@ constexpr double kSmallAngle = 1e-5;
 
 }  // namespace
 
-Mat3 skew(const Vec3& v) {
-  Mat3 s;
-  s << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
-  return s;
-}
-
 Mat3 exp(const Vec3& phi) { return expQuat(phi).toRotationMatrix(); }
 
 Quat expQuat(const Vec3& phi) {

@@ -27,6 +27,13 @@ using CameraIndex = int;
 inline constexpr int kMarkerCount = 4;
 
 constexpr double kPi = 3.14159265358979323846;
+
+/// [v]×, the matrix with [v]× w = v × w.
+inline Mat3 skew(const Vec3& v) {
+  Mat3 s;
+  s << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return s;
+}
 constexpr double degToRad(double deg) { return deg * kPi / 180.0; }
 constexpr double radToDeg(double rad) { return rad * 180.0 / kPi; }
 

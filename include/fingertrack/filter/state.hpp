@@ -65,8 +65,8 @@ FilterState stateAtRest(const ChainPose& pose);
 
 namespace so3 {
 
-/// [v]×, so that [v]× w = v × w.
-Mat3 skew(const Vec3& v);
+/// [v]× lives in core (fingertrack::skew); so3 code names it unqualified.
+using fingertrack::skew;
 /// Rotation vector → rotation matrix (Rodrigues).
 Mat3 exp(const Vec3& phi);
 Quat expQuat(const Vec3& phi);
