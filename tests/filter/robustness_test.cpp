@@ -14,11 +14,13 @@
 #include "filter_test_support.hpp"
 
 // Counts heap allocations of the whole process while armed (glibc: the real allocator is
-// __libc_malloc). Eigen and operator new both end up here.
+// __libc_malloc). Eigen and operator new both end up here. AddressSanitizer owns malloc itself,
+// so under it the counter is not installed and the allocation test says it cannot run.
 namespace {
 std::atomic<bool> g_counting{false};
 std::atomic<long> g_allocations{0};
 }  // namespace
+#if !defined(__SANITIZE_ADDRESS__)
 extern "C" void* __libc_malloc(size_t size);
 extern "C" void* __libc_calloc(size_t count, size_t size);
 extern "C" void* __libc_realloc(void* pointer, size_t size);
@@ -34,6 +36,7 @@ extern "C" void* realloc(void* pointer, size_t size) {
   if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
   return __libc_realloc(pointer, size);
 }
+#endif
 
 namespace fingertrack {
 namespace {
@@ -174,6 +177,10 @@ TEST(FingerFilterRobustness, RandomSequencesNeverProduceNanAndKeepTheCovarianceP
 }
 
 TEST(FingerFilterRobustness, StepsDoNotAllocate) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "allocation counting replaces malloc, which AddressSanitizer owns; the release "
+                  "build runs this test";
+#endif
   const GloveModel glove;
   const Rig rig = testing::stereoRig();
   FingerFilter filter(glove, rig);
