@@ -131,6 +131,156 @@ EventScore scoreEvents(const std::vector<double>& detections_s,
   return score;
 }
 
+/// Raw reconstruction of one frame against the truth: centroids, markers, chain, stage times.
+struct ReconstructionScore {
+  double centroid_sq = 0.0, marker_sq = 0.0;
+  long centroid_n = 0, marker_n = 0;
+  int swaps = 0, eligible = 0, full_chains = 0;
+  Rms raw_tip;
+  std::vector<double> segment_us, candidates_us, match_us, total_us;
+
+  void add(const sim::FrameTruth& truth, const Reconstruction& r, const GloveModel& glove) {
+    const StageTimes& t = r.times;
+    segment_us.push_back(t.segment_us);
+    candidates_us.push_back(t.candidates_us);
+    match_us.push_back(t.match_us);
+    total_us.push_back(t.segment_us + t.candidates_us + t.match_us);
+
+    for (size_t c = 0; c < truth.visible.size(); ++c) {
+      for (size_t m = 0; m < kMarkerCount; ++m) {
+        if (!truth.visible[c][m]) continue;
+        const double d2 = nearestBlobDistanceSquared(r.blobs[c], truth.projected_px[c][m]);
+        if (d2 > kCentroidAssociationPx * kCentroidAssociationPx) continue;
+        centroid_sq += d2;
+        ++centroid_n;
+      }
+    }
+    bool swapped = false;
+    for (int m = 0; m < kMarkerCount; ++m) {
+      if (!r.chain.found(m)) continue;
+      const double error = (r.chain.positions[static_cast<size_t>(m)] - truth.markers[static_cast<size_t>(m)]).norm();
+      if (error > kSwapDistance) {
+        swapped = true;
+        continue;
+      }
+      marker_sq += error * error;
+      ++marker_n;
+    }
+    swaps += swapped ? 1 : 0;
+    if (truth.allVisible()) {
+      ++eligible;
+      full_chains += r.chain.full() && !swapped ? 1 : 0;
+    }
+    if (r.chain.full()) {
+      raw_tip.add((tipPose(glove, chainPoseFromMarkers(r.chain.positions)).translation() -
+                   truth.T_world_tip.translation()).norm());
+    }
+  }
+
+  void writeInto(AccuracyResult& result) const {
+    auto rms = [](double sum_sq, long n) { return n > 0 ? std::sqrt(sum_sq / static_cast<double>(n)) : 0.0; };
+    result.centroid_rmse_px = rms(centroid_sq, centroid_n);
+    result.centroid_samples = centroid_n;
+    result.marker_rmse_mm = 1000.0 * rms(marker_sq, marker_n);
+    result.marker_samples = marker_n;
+    result.identity_swaps = swaps;
+    result.eligible_frames = eligible;
+    result.full_chain_frames = full_chains;
+    result.full_chain_fraction = eligible > 0 ? static_cast<double>(full_chains) / eligible : 0.0;
+    result.raw_tip_rmse_mm = 1000.0 * raw_tip.value();
+    result.raw_tip_samples = raw_tip.n;
+    result.segment_us = percentiles(segment_us);
+    result.candidates_us = percentiles(candidates_us);
+    result.match_us = percentiles(match_us);
+    result.reconstruct_us = percentiles(total_us);
+  }
+};
+
+/// The tracker's output of one frame against the truth: pose, angles, prediction, gestures.
+struct TrackingScore {
+  static constexpr double kLongHorizon_s = 0.08;
+  Rms tip, alpha, beta, predict, predict80, pointing, roll;
+  int tracked = 0;
+  std::vector<double> grabs_s, releases_s, pipeline_us;
+  std::vector<FrameMeasurements> measurements;
+
+  void add(const sim::FrameTruth& truth, const TrackStep& step, const Tracker& tracker,
+           const sim::MotionScript& script, const GloveModel& true_glove,
+           const GloveModel& believed_glove) {
+    pipeline_us.push_back(step.filter_us);
+    measurements.push_back(step.measurements);
+    const double event_s = 1e-9 * static_cast<double>(step.grab.event.t_ns);
+    if (step.grab.event.type == GrabEventType::kGrab) grabs_s.push_back(event_s);
+    if (step.grab.event.type == GrabEventType::kRelease) releases_s.push_back(event_s);
+
+    const FilterOutput& out = step.filter;
+    if (out.state == TrackingState::kLost) return;
+    const double tip_error = (out.tip.translation() - truth.T_world_tip.translation()).norm();
+    tip.add(tip_error);
+    alpha.add(radToDeg(out.pose.alpha - truth.pose.alpha));
+    beta.add(radToDeg(out.pose.beta - truth.pose.beta));
+    pointing.add(radToDeg(angleBetween(out.tip.linear().col(0), truth.T_world_tip.linear().col(0))));
+    if (truth.pose.alpha + truth.pose.beta >= degToRad(20.0)) {
+      roll.add(radToDeg(rotationError(truth.T_world_tip.linear(), out.tip.linear()).x()));
+    }
+    if (out.state != TrackingState::kTracking) return;
+    tracked += tip_error <= kSwapDistance ? 1 : 0;
+    auto true_tip_at = [&](double t_s) -> Vec3 { return tipPose(true_glove, script.sample(t_s).pose).translation(); };
+    predict.add((out.predicted_tip.translation() - true_tip_at(1e-9 * static_cast<double>(out.predicted_t))).norm());
+    const FilterState far = propagateState(tracker.filter().state(), kLongHorizon_s,
+                                           tracker.filter().options().process.joint_model);
+    predict80.add((tipPose(believed_glove, chainPose(far)).translation() -
+                   true_tip_at(1e-9 * static_cast<double>(truth.t_ns) + kLongHorizon_s)).norm());
+  }
+
+  void writeInto(AccuracyResult& result, const sim::ScenarioSpec& spec,
+                 const std::vector<sim::GrabInterval>& gestures) const {
+    result.tip_rmse_mm = 1000.0 * tip.value();
+    result.tip_samples = tip.n;
+    result.alpha_rmse_deg = alpha.value();
+    result.beta_rmse_deg = beta.value();
+    result.pointing_rmse_deg = pointing.value();
+    result.roll_rmse_deg = roll.value();
+    result.roll_samples = roll.n;
+    result.tracked_fraction = spec.frames > 0 ? static_cast<double>(tracked) / spec.frames : 0.0;
+    result.predict_rmse_mm = 1000.0 * predict.value();
+    result.predict80_rmse_mm = 1000.0 * predict80.value();
+    result.ekf_step_pipeline_us = percentiles(pipeline_us);
+
+    const double duration_s = spec.durationSeconds();
+    const EventScore grab = scoreEvents(
+        grabs_s, gestures, duration_s,
+        [](const sim::GrabInterval& g) { return std::pair{g.start_s, g.stretch_start_s}; },
+        [](const sim::GrabInterval& g) { return g.grabInstant(); });
+    const EventScore release = scoreEvents(
+        releases_s, gestures, duration_s,
+        [](const sim::GrabInterval& g) { return std::pair{g.stretch_start_s, g.end_s + 0.3}; },
+        [](const sim::GrabInterval& g) { return g.releaseInstant(); });
+    result.grab_events = grab.detected;
+    result.release_events = release.detected;
+    result.true_grabs = grab.truths;
+    result.grab_precision = grab.detected > 0 ? static_cast<double>(grab.matched) / grab.detected : kNan;
+    result.grab_recall = grab.truths > 0 ? static_cast<double>(grab.matched) / grab.truths : kNan;
+    result.grab_latency_frames = grab.matched > 0 ? grab.latency_sum_s / grab.matched * spec.fps : kNan;
+    result.release_latency_frames =
+        release.matched > 0 ? release.latency_sum_s / release.matched * spec.fps : kNan;
+  }
+};
+
+/// FingerFilter::step() on recorded measurements in a loop of its own (warm caches).
+Percentiles replayFilterSteps(const std::vector<FrameMeasurements>& measurements,
+                              const GloveModel& glove, const Rig& rig, const FilterOptions& options) {
+  FingerFilter replay(glove, rig, options);
+  std::vector<double> step_us;
+  step_us.reserve(measurements.size());
+  for (const FrameMeasurements& frame : measurements) {
+    const auto start = std::chrono::steady_clock::now();
+    replay.step(frame);
+    step_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count());
+  }
+  return percentiles(std::move(step_us));
+}
+
 }  // namespace
 
 AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig_options,
@@ -155,16 +305,10 @@ AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig
   std::vector<ImageView> views;
   sim::FrameTruth truth;
   Reconstruction reconstruction;
-  std::vector<double> segment_us, candidates_us, match_us, total_us, ekf_us;
-  double centroid_sq = 0.0, marker_sq = 0.0, render_ms = 0.0;
-  Rms tip, raw_tip, alpha, beta, predict, predict80, pointing, roll;
-  int tracked = 0;
-  std::vector<double> grabs_s, releases_s;
-  std::vector<FrameMeasurements> measurements;
-  measurements.reserve(static_cast<size_t>(spec.frames));
-  const int cameras = simulator.rig().cameraCount();
-  constexpr double kLongHorizon_s = 0.08;
-
+  ReconstructionScore raw;
+  TrackingScore tracking;
+  tracking.measurements.reserve(static_cast<size_t>(spec.frames));
+  double render_ms = 0.0;
   for (int index = 0; index < spec.frames; ++index) {
     const auto render_start = std::chrono::steady_clock::now();
     simulator.render(index, images, truth);
@@ -172,130 +316,17 @@ AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig
                                                            render_start).count();
     views.clear();
     for (const Image& image : images) views.push_back(image.view());
+    // The raw reconstruction runs without a prior; the tracker on the same frames with its own.
     reconstructor.process(views, std::nullopt, reconstruction);
-
-    const StageTimes& t = reconstruction.times;
-    segment_us.push_back(t.segment_us);
-    candidates_us.push_back(t.candidates_us);
-    match_us.push_back(t.match_us);
-    total_us.push_back(t.segment_us + t.candidates_us + t.match_us);
-
-    for (int c = 0; c < cameras; ++c) {
-      for (int m = 0; m < kMarkerCount; ++m) {
-        if (!truth.visible[static_cast<size_t>(c)][static_cast<size_t>(m)]) continue;
-        const double d2 = nearestBlobDistanceSquared(
-            reconstruction.blobs[static_cast<size_t>(c)],
-            truth.projected_px[static_cast<size_t>(c)][static_cast<size_t>(m)]);
-        if (d2 > kCentroidAssociationPx * kCentroidAssociationPx) continue;
-        centroid_sq += d2;
-        ++result.centroid_samples;
-      }
-    }
-
-    const ChainMatch& chain = reconstruction.chain;
-    bool swapped = false;
-    for (int m = 0; m < kMarkerCount; ++m) {
-      if (!chain.found(m)) continue;
-      const double error = (chain.positions[static_cast<size_t>(m)] - truth.markers[static_cast<size_t>(m)]).norm();
-      if (error > kSwapDistance) {
-        swapped = true;
-        continue;
-      }
-      marker_sq += error * error;
-      ++result.marker_samples;
-    }
-    if (swapped) ++result.identity_swaps;
-    if (truth.allVisible()) {
-      ++result.eligible_frames;
-      if (chain.full() && !swapped) ++result.full_chain_frames;
-    }
-    const Vec3 true_tip = truth.T_world_tip.translation();
-    if (chain.full()) {
-      raw_tip.add((tipPose(believed_glove, chainPoseFromMarkers(chain.positions)).translation() - true_tip).norm());
-    }
-
-    // Tracking on the same frame.
-    const TrackStep& step = tracker.process(truth.t_ns, views);
-    ekf_us.push_back(step.filter_us);
-    measurements.push_back(step.measurements);
-    if (step.grab.event.type == GrabEventType::kGrab) grabs_s.push_back(1e-9 * static_cast<double>(step.grab.event.t_ns));
-    if (step.grab.event.type == GrabEventType::kRelease) releases_s.push_back(1e-9 * static_cast<double>(step.grab.event.t_ns));
-    const FilterOutput& out = step.filter;
-    if (out.state == TrackingState::kLost) continue;
-    const double tip_error = (out.tip.translation() - true_tip).norm();
-    tip.add(tip_error);
-    alpha.add(radToDeg(out.pose.alpha - truth.pose.alpha));
-    beta.add(radToDeg(out.pose.beta - truth.pose.beta));
-    pointing.add(radToDeg(angleBetween(out.tip.linear().col(0), truth.T_world_tip.linear().col(0))));
-    if (truth.pose.alpha + truth.pose.beta >= degToRad(20.0)) {
-      roll.add(radToDeg(rotationError(truth.T_world_tip.linear(), out.tip.linear()).x()));
-    }
-    if (out.state != TrackingState::kTracking) continue;
-    if (tip_error <= kSwapDistance) ++tracked;
-    const double predicted_s = 1e-9 * static_cast<double>(out.predicted_t);
-    predict.add((out.predicted_tip.translation() -
-                 tipPose(true_glove, simulator.script().sample(predicted_s).pose).translation()).norm());
-    const FilterState far = propagateState(tracker.filter().state(), kLongHorizon_s,
-                                           tracker.filter().options().process.joint_model);
-    const double far_s = 1e-9 * static_cast<double>(truth.t_ns) + kLongHorizon_s;
-    predict80.add((tipPose(believed_glove, chainPose(far)).translation() -
-                   tipPose(true_glove, simulator.script().sample(far_s).pose).translation()).norm());
+    raw.add(truth, reconstruction, believed_glove);
+    tracking.add(truth, tracker.process(truth.t_ns, views), tracker, simulator.script(),
+                 true_glove, believed_glove);
   }
-
-  auto rms = [](double sum_sq, long n) { return n > 0 ? std::sqrt(sum_sq / static_cast<double>(n)) : 0.0; };
-  result.centroid_rmse_px = rms(centroid_sq, result.centroid_samples);
-  result.marker_rmse_mm = 1000.0 * rms(marker_sq, result.marker_samples);
-  result.full_chain_fraction = result.eligible_frames > 0
-                                   ? static_cast<double>(result.full_chain_frames) / result.eligible_frames
-                                   : 0.0;
-  result.segment_us = percentiles(segment_us);
-  result.candidates_us = percentiles(candidates_us);
-  result.match_us = percentiles(match_us);
-  result.reconstruct_us = percentiles(total_us);
   result.render_ms_mean = spec.frames > 0 ? render_ms / spec.frames : 0.0;
-
-  result.tip_rmse_mm = 1000.0 * tip.value();
-  result.tip_samples = tip.n;
-  result.raw_tip_rmse_mm = 1000.0 * raw_tip.value();
-  result.raw_tip_samples = raw_tip.n;
-  result.alpha_rmse_deg = alpha.value();
-  result.beta_rmse_deg = beta.value();
-  result.pointing_rmse_deg = pointing.value();
-  result.roll_rmse_deg = roll.value();
-  result.roll_samples = roll.n;
-  result.tracked_fraction = spec.frames > 0 ? static_cast<double>(tracked) / spec.frames : 0.0;
-  result.predict_rmse_mm = 1000.0 * predict.value();
-  result.predict80_rmse_mm = 1000.0 * predict80.value();
-  result.ekf_step_pipeline_us = percentiles(ekf_us);
-  FingerFilter replay(believed_glove, believed_rig, options.filter);
-  std::vector<double> replay_us;
-  replay_us.reserve(measurements.size());
-  for (const FrameMeasurements& frame : measurements) {
-    const auto step_start = std::chrono::steady_clock::now();
-    replay.step(frame);
-    replay_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() -
-                                                                  step_start).count());
-  }
-  result.ekf_step_us = percentiles(replay_us);
-
-  const double duration_s = spec.durationSeconds();
-  const auto& gestures = simulator.script().grabs();
-  const EventScore grab = scoreEvents(
-      grabs_s, gestures, duration_s,
-      [](const sim::GrabInterval& g) { return std::pair{g.start_s, g.stretch_start_s}; },
-      [](const sim::GrabInterval& g) { return g.grabInstant(); });
-  const EventScore release = scoreEvents(
-      releases_s, gestures, duration_s,
-      [](const sim::GrabInterval& g) { return std::pair{g.stretch_start_s, g.end_s + 0.3}; },
-      [](const sim::GrabInterval& g) { return g.releaseInstant(); });
-  result.grab_events = grab.detected;
-  result.release_events = release.detected;
-  result.true_grabs = grab.truths;
-  result.grab_precision = grab.detected > 0 ? static_cast<double>(grab.matched) / grab.detected : kNan;
-  result.grab_recall = grab.truths > 0 ? static_cast<double>(grab.matched) / grab.truths : kNan;
-  result.grab_latency_frames = grab.matched > 0 ? grab.latency_sum_s / grab.matched * spec.fps : kNan;
-  result.release_latency_frames =
-      release.matched > 0 ? release.latency_sum_s / release.matched * spec.fps : kNan;
+  raw.writeInto(result);
+  tracking.writeInto(result, spec, simulator.script().grabs());
+  result.ekf_step_us =
+      replayFilterSteps(tracking.measurements, believed_glove, believed_rig, options.filter);
   return result;
 }
 
