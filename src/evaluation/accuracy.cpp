@@ -133,8 +133,7 @@ EventScore scoreEvents(const std::vector<double>& detections_s,
 
 /// Raw reconstruction of one frame against the truth: centroids, markers, chain, stage times.
 struct ReconstructionScore {
-  double centroid_sq = 0.0, marker_sq = 0.0;
-  long centroid_n = 0, marker_n = 0;
+  Rms centroid_px, marker;
   int swaps = 0, eligible = 0, full_chains = 0;
   Rms raw_tip;
   std::vector<double> segment_us, candidates_us, match_us, total_us;
@@ -151,8 +150,7 @@ struct ReconstructionScore {
         if (!truth.visible[c][m]) continue;
         const double d2 = nearestBlobDistanceSquared(r.blobs[c], truth.projected_px[c][m]);
         if (d2 > kCentroidAssociationPx * kCentroidAssociationPx) continue;
-        centroid_sq += d2;
-        ++centroid_n;
+        centroid_px.add(std::sqrt(d2));
       }
     }
     bool swapped = false;
@@ -163,8 +161,7 @@ struct ReconstructionScore {
         swapped = true;
         continue;
       }
-      marker_sq += error * error;
-      ++marker_n;
+      marker.add(error);
     }
     swaps += swapped ? 1 : 0;
     if (truth.allVisible()) {
@@ -178,11 +175,10 @@ struct ReconstructionScore {
   }
 
   void writeInto(AccuracyResult& result) const {
-    auto rms = [](double sum_sq, long n) { return n > 0 ? std::sqrt(sum_sq / static_cast<double>(n)) : 0.0; };
-    result.centroid_rmse_px = rms(centroid_sq, centroid_n);
-    result.centroid_samples = centroid_n;
-    result.marker_rmse_mm = 1000.0 * rms(marker_sq, marker_n);
-    result.marker_samples = marker_n;
+    result.centroid_rmse_px = centroid_px.value();
+    result.centroid_samples = centroid_px.n;
+    result.marker_rmse_mm = 1000.0 * marker.value();
+    result.marker_samples = marker.n;
     result.identity_swaps = swaps;
     result.eligible_frames = eligible;
     result.full_chain_frames = full_chains;
