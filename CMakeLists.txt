@@ -15,6 +15,20 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+# Debian ships no CMake config for LCM, Aravis or libsystemd.
+pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)
+pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+find_program(LCM_GEN lcm-gen REQUIRED)
+
+# Rebuilds in several build trees of one checkout share objects when ccache is there; CI does
+# not need it.
+find_program(FT_CCACHE ccache)
+if(FT_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${FT_CCACHE}")
+  set(CMAKE_C_COMPILER_LAUNCHER "${FT_CCACHE}")
+endif()
 
 # Every project target gets the same warnings; third-party headers are system includes.
 add_library(ft_warnings INTERFACE)

@@ -13,7 +13,17 @@ set(allowed_pipeline core camera model vision stereo matching filter gesture pip
 set(allowed_sim core camera model sim)
 set(allowed_evaluation core camera model vision stereo matching filter gesture pipeline sim evaluation)
 
-set(layers core camera model vision stereo matching filter gesture pipeline sim evaluation)
+set(allowed_capture core capture)
+set(allowed_v4l2 core capture v4l2)
+set(allowed_aravis core capture aravis)
+set(allowed_sources core camera model sim capture sources)
+set(allowed_lcmtypes lcmtypes)
+set(allowed_publish core camera model filter gesture vision stereo matching pipeline capture publish)
+set(allowed_daemon core camera model vision stereo matching filter gesture pipeline sim capture
+    v4l2 aravis sources publish daemon)
+
+set(layers core camera model vision stereo matching filter gesture pipeline sim evaluation
+    capture v4l2 aravis sources lcmtypes publish daemon)
 set(errors "")
 foreach(layer IN LISTS layers)
   file(GLOB_RECURSE files "${SOURCE_DIR}/src/${layer}/*.cpp" "${SOURCE_DIR}/src/${layer}/*.hpp"

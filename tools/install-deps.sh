@@ -9,7 +9,12 @@ packages=(
   libopencv-dev libeigen3-dev libceres-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libspdlog-dev libfmt-dev
-  python3
+  python3 python3-venv python3-pip
+  liblcm-dev liblcm-bin liblcm-java
+  libaravis-dev aravis-tools aravis-tools-cli libusb-1.0-0-dev
+  libsystemd-dev systemd
+  v4l-utils libv4l-dev
+  iproute2 util-linux procps
 )
 if ! dpkg-query -W -f='${Status}\n' "${packages[@]}" 2>/dev/null | grep -qv 'install ok installed' \
    && [ "$(dpkg-query -W -f='${Status}\n' "${packages[@]}" 2>/dev/null | wc -l)" -eq "${#packages[@]}" ]; then

@@ -1,0 +1,94 @@
+#pragma once
+// The seam between hardware and tracking (docs/daemon.md, "Sources"). V4L2, Aravis, the
+// simulated rig and the replay directory are peers behind FrameSource; everything after it
+// (stereo pairing, tracking, publishing) is the same for all of them.
+//
+// A source has one CameraStream per camera, indexed as in the rig. Live sources are read by one
+// capture thread per camera; offline sources (sim, replay) are read camera by camera on one
+// thread with their own manual clock, so a run is deterministic.
+#include <cstdint>
+#include <string>
+
+#include "fingertrack/core/image.hpp"
+#include "fingertrack/core/types.hpp"
+
+namespace fingertrack {
+
+/// A device_t_ns value meaning the device gave no timestamp of its own.
+inline constexpr std::int64_t kNoDeviceTime = INT64_MIN;
+
+/// One frame of one camera. The image is owned and its memory reused from frame to frame, so a
+/// CameraFrame kept in a pool costs no allocation per frame once it has seen the image size.
+struct CameraFrame {
+  CameraIndex camera = 0;
+  /// The source's own frame number: the replay index, the GVSP block id, the V4L2 sequence.
+  std::int64_t sequence = 0;
+  /// Mid-exposure time on the run's clock: host CLOCK_MONOTONIC for live sources (device
+  /// timestamps mapped through ClockMapper), the replay's t_ns offline.
+  TimeNs t_ns = 0;
+  /// The device's raw timestamp in its own clock (ns), or kNoDeviceTime.
+  std::int64_t device_t_ns = kNoDeviceTime;
+  /// Host CLOCK_MONOTONIC when the frame was complete in host memory; latency is measured from
+  /// the later of a pair's arrivals. Offline sources set it when they hand the frame out.
+  TimeNs arrival_t_ns = 0;
+  /// Frames lost by the device or driver right before this one (sequence gap).
+  std::int64_t dropped_before = 0;
+  /// 8-bit grey; 16-bit and YUYV sources convert (documented per source).
+  Image image;
+};
+
+enum class GrabStatus {
+  kFrame,
+  /// No frame within the timeout; try again.
+  kTimeout,
+  /// An offline source has no more frames (the daemon exits 0).
+  kEndOfData,
+  /// The device went away (unplugged, ENODEV, stream error); the stream delivers nothing more.
+  kDeviceLost,
+};
+
+const char* toString(GrabStatus status);
+
+/// Cumulative counters of one camera, for FINGERTRACK_STATUS.
+struct CameraStats {
+  std::int64_t frames = 0;
+  /// Frames the device or driver lost (sequence gaps, GVSP block ids skipped).
+  std::int64_t dropped = 0;
+  /// Buffers that arrived damaged (incomplete, wrong size) and were discarded.
+  std::int64_t incomplete = 0;
+  /// GigE Vision: packets missing and resent, from the stream statistics (0 elsewhere).
+  std::int64_t missing_packets = 0;
+  std::int64_t resent_packets = 0;
+};
+
+/// One camera of a source. After FrameSource::start(), grab() and stats() never throw and
+/// grab() allocates nothing once the frame's image has the camera's size.
+class CameraStream {
+ public:
+  virtual ~CameraStream() = default;
+  /// Waits up to timeout_ns for the next frame and fills `frame` (reusing its memory).
+  virtual GrabStatus grab(CameraFrame& frame, TimeNs timeout_ns) noexcept = 0;
+  virtual CameraStats stats() const noexcept = 0;
+  /// For logs and status: "sim:0", "aravis:Fake_0 (127.0.0.1)", "v4l2:/dev/video0".
+  virtual std::string name() const = 0;
+};
+
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  virtual int cameraCount() const = 0;
+  virtual CameraStream& camera(CameraIndex index) = 0;
+  /// True: one capture thread per camera, host time. False: one thread, the source's own clock.
+  virtual bool live() const = 0;
+  /// Wall clock minus the run's clock, ns: utime_us = (t_ns + wallOffsetNs()) / 1000. Live
+  /// sources take it from the host at start; replay takes 0 so utime comes from frames.csv.
+  virtual TimeNs wallOffsetNs() const = 0;
+  /// Starts acquisition. Throws InputError (a camera that is not found, a feature it refuses)
+  /// with the source spec as the file and the camera or feature as the key.
+  virtual void start() = 0;
+  /// Stops acquisition and releases the devices; idempotent, and safe while grab() waits in
+  /// another thread (which then returns kTimeout or kDeviceLost).
+  virtual void stop() noexcept = 0;
+};
+
+}  // namespace fingertrack
