@@ -9,17 +9,13 @@
 #include "fingertrack/core/input_error.hpp"
 
 namespace fingertrack::sim {
-namespace {
-
-const char* cameraDirectory(CameraIndex camera) {
-  static const char* names[] = {"left", "right"};
-  return camera < 2 ? names[camera] : nullptr;
-}
 
 std::string cameraDirectoryName(CameraIndex camera) {
-  const char* name = cameraDirectory(camera);
-  return name ? std::string(name) : "camera" + std::to_string(camera);
+  static const char* names[] = {"left", "right"};
+  return camera < 2 ? std::string(names[camera]) : "camera" + std::to_string(camera);
 }
+
+namespace {
 
 std::ofstream openOrThrow(const std::filesystem::path& path) {
   std::ofstream out(path);

@@ -12,6 +12,9 @@ namespace fingertrack::sim {
 /// Throws InputError when the range is outside the scenario or a file cannot be written.
 void writeReplay(const std::string& dir, Simulator& simulator, int first, int count);
 
+/// Sub-directory of a camera's PNGs: left (0), right (1), cameraK beyond.
+std::string cameraDirectoryName(CameraIndex camera);
+
 /// Header line of truth.csv (without newline).
 std::string truthCsvHeader(int camera_count);
 /// One truth.csv line (without newline).
