@@ -41,13 +41,19 @@ void Reconstructor::process(std::span<const ImageView> images,
   out.blobs.resize(cameras);
   out.points.resize(cameras);
 
-  auto start = Clock::now();
+  const auto start = Clock::now();
   for (size_t i = 0; i < cameras && i < images.size(); ++i) {
     segment(images[i], options_.segment, segment_scratch_[i], out.blobs[i]);
   }
   out.times.segment_us = microsecondsSince(start);
+  processBlobs(prior, out);
+}
 
-  start = Clock::now();
+void Reconstructor::processBlobs(const std::optional<MarkerPrior>& prior, Reconstruction& out) {
+  const size_t cameras = static_cast<size_t>(rig_.cameraCount());
+  out.blobs.resize(cameras);
+  out.points.resize(cameras);
+  const auto start = Clock::now();
   for (size_t i = 0; i < cameras; ++i) {
     centroids_.clear();
     for (const Blob& blob : out.blobs[i]) centroids_.push_back(blob.centroid_px);

@@ -32,15 +32,45 @@ Tracker::Tracker(Rig rig, GloveModel glove, TrackerOptions options)
       grab_(options_.grab),
       blob_used_(static_cast<size_t>(rig.cameraCount())) {}
 
-const TrackStep& Tracker::process(TimeNs t, std::span<const ImageView> images) {
-  const std::optional<MarkerSet> predicted = filter_.predictedMarkers(t);
+namespace {
+
+std::optional<MarkerPrior> priorFrom(const std::optional<MarkerSet>& predicted) {
   std::optional<MarkerPrior> prior;
   if (predicted) {
     prior.emplace();
     prior->positions = *predicted;
     prior->valid = {true, true, true, true};
   }
+  return prior;
+}
+
+}  // namespace
+
+const TrackStep& Tracker::process(TimeNs t, std::span<const ImageView> images) {
+  const std::optional<MarkerSet> predicted = filter_.predictedMarkers(t);
+  const std::optional<MarkerPrior> prior = priorFrom(predicted);
   reconstructor_.process(images, prior, step_.reconstruction);
+  return finishStep(t, predicted, prior);
+}
+
+const TrackStep& Tracker::processBlobs(TimeNs t, std::span<const std::vector<Blob>> blobs) {
+  const std::optional<MarkerSet> predicted = filter_.predictedMarkers(t);
+  const std::optional<MarkerPrior> prior = priorFrom(predicted);
+  std::vector<std::vector<Blob>>& own = step_.reconstruction.blobs;
+  own.resize(static_cast<size_t>(reconstructor_.rig().cameraCount()));
+  for (size_t c = 0; c < own.size(); ++c) {
+    if (c < blobs.size())
+      own[c].assign(blobs[c].begin(), blobs[c].end());
+    else
+      own[c].clear();
+  }
+  step_.reconstruction.times.segment_us = 0.0;
+  reconstructor_.processBlobs(prior, step_.reconstruction);
+  return finishStep(t, predicted, prior);
+}
+
+const TrackStep& Tracker::finishStep(TimeNs t, const std::optional<MarkerSet>& predicted,
+                                     const std::optional<MarkerPrior>& prior) {
   // A wrong prediction can gate the true chain away; the chain found without a prior is the
   // evidence that lets the filter recover.
   if (prior && !step_.reconstruction.chain.full()) {

@@ -76,3 +76,40 @@ TEST(Tracker, OcclusionPatternsStayTracked) {
 
 }  // namespace
 }  // namespace fingertrack
+
+namespace fingertrack {
+namespace {
+
+// A recorded run (blobs only) must replay to the same outputs bit for bit: the daemon's
+// `blobs:` source depends on it.
+TEST(Tracker, BlobsReplayGivesBitIdenticalOutputs) {
+  sim::ScenarioSpec spec = sim::scenarioByName("clutter20");
+  spec.frames = 120;
+  const GloveModel glove;
+  sim::Simulator simulator(sim::makeRig(), glove, spec);
+  Tracker from_images(simulator.rig(), glove);
+  Tracker from_blobs(simulator.rig(), glove);
+  std::vector<Image> images;
+  std::vector<ImageView> views;
+  sim::FrameTruth truth;
+  int tracked = 0;
+  for (int i = 0; i < spec.frames; ++i) {
+    simulator.render(i, images, truth);
+    views.clear();
+    for (const Image& image : images) views.push_back(image.view());
+    const TrackStep& a = from_images.process(truth.t_ns, views);
+    const std::vector<std::vector<Blob>> blobs = a.reconstruction.blobs;
+    const TrackStep& b = from_blobs.processBlobs(truth.t_ns, blobs);
+    ASSERT_EQ(a.filter.state, b.filter.state) << "frame " << i;
+    EXPECT_EQ(a.filter.tip.matrix(), b.filter.tip.matrix()) << "frame " << i;
+    EXPECT_EQ(a.filter.tip_position_covariance, b.filter.tip_position_covariance);
+    EXPECT_EQ(a.filter.predicted_tip.matrix(), b.filter.predicted_tip.matrix());
+    EXPECT_EQ(a.grab.strength, b.grab.strength);
+    EXPECT_EQ(a.reconstruction.chain.foundCount(), b.reconstruction.chain.foundCount());
+    tracked += a.filter.state == TrackingState::kTracking ? 1 : 0;
+  }
+  EXPECT_GT(tracked, spec.frames / 2);
+}
+
+}  // namespace
+}  // namespace fingertrack

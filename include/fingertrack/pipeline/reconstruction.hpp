@@ -50,6 +50,9 @@ class Reconstructor {
   /// One image per camera of the rig, in rig order. Never throws.
   void process(std::span<const ImageView> images, const std::optional<MarkerPrior>& prior,
                Reconstruction& out);
+  /// The stages after segmentation, on the blobs already in out.blobs (one list per camera):
+  /// a recorded run replays from here. Never throws.
+  void processBlobs(const std::optional<MarkerPrior>& prior, Reconstruction& out);
   /// Runs only the chain matcher again on out's candidates, with another prior. Never throws.
   void rematch(const std::optional<MarkerPrior>& prior, Reconstruction& out);
 

@@ -42,12 +42,17 @@ class Tracker {
 
   /// One image per camera, in rig order, taken at mid-exposure time t. Never throws.
   const TrackStep& process(TimeNs t, std::span<const ImageView> images);
+  /// The same step from blobs already segmented (one list per camera, in rig order): a recorded
+  /// run replays through here to the same outputs bit for bit. Never throws.
+  const TrackStep& processBlobs(TimeNs t, std::span<const std::vector<Blob>> blobs);
 
   const FingerFilter& filter() const { return filter_; }
   /// Times the filter was restarted because it rejected markers of a full chain.
   std::int64_t restartsOnDisagreement() const { return restarts_on_disagreement_; }
 
  private:
+  const TrackStep& finishStep(TimeNs t, const std::optional<MarkerSet>& predicted,
+                              const std::optional<MarkerPrior>& prior);
   void addSingleCameraObservations(const MarkerSet& predicted);
 
   TrackerOptions options_;
