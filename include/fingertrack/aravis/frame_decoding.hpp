@@ -1,0 +1,37 @@
+#pragma once
+// The per-frame arithmetic of the Aravis backend that needs no camera: block id unwrapping and
+// the conversion of Mono pixel formats to 8-bit grey. Separate so tests check it exhaustively.
+#include <cstddef>
+#include <cstdint>
+
+#include "fingertrack/core/image.hpp"
+
+namespace fingertrack {
+
+/// Turns the device's frame ids into a monotonic sequence and counts the frames skipped.
+/// GigE Vision 1.x block ids are 16 bit and skip 0 on wrap (65535 → 1); GigE Vision 2 extended
+/// ids and USB3 Vision ids are 64 bit. A camera that does send id 0 after a wrap (Aravis's own
+/// fake camera) is recognised by it and not charged a dropped frame.
+class BlockIdTracker {
+ public:
+  struct Step {
+    std::int64_t sequence = 0;
+    std::int64_t dropped_before = 0;
+  };
+  Step next(std::uint64_t frame_id) noexcept;
+
+ private:
+  bool started_ = false;
+  bool zero_seen_ = false;
+  std::uint64_t last_id_ = 0;
+  std::int64_t sequence_ = 0;
+};
+
+/// Copies an unpacked little-endian Mono image (8 to 16 bits per pixel in 1 or 2 bytes, rows
+/// `stride_bytes` apart) into `out`, reusing its memory. Formats wider than 8 bits keep their
+/// top 8 bits: v >> (bits − 8), so Mono16 gives v / 256 and Mono12 v / 16, full scale to full
+/// scale. False (and `out` untouched) when `size_bytes` cannot hold the image.
+bool copyMonoToGrey8(const void* data, std::size_t size_bytes, int width_px, int height_px,
+                     std::ptrdiff_t stride_bytes, int bits_per_pixel, Image& out) noexcept;
+
+}  // namespace fingertrack

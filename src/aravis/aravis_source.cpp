@@ -1,0 +1,600 @@
+#include "fingertrack/aravis/aravis_source.hpp"
+
+#include <arpa/inet.h>
+#include <arv.h>
+#include <time.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <mutex>
+#include <stdexcept>
+#include <utility>
+
+#include "fingertrack/aravis/frame_decoding.hpp"
+#include "fingertrack/core/input_error.hpp"
+
+namespace fingertrack {
+
+namespace {
+
+TimeNs clockNs(clockid_t clock) noexcept {
+  timespec ts{};
+  clock_gettime(clock, &ts);
+  return static_cast<TimeNs>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+TimeNs wallMinusMonotonicNs() noexcept {
+  return clockNs(CLOCK_REALTIME) - clockNs(CLOCK_MONOTONIC);
+}
+
+/// The one place a frame gets its time on the run's clock. Aravis stamps a buffer with the host's
+/// CLOCK_REALTIME when it receives the frame; the exposure ended shortly before, so its middle is
+/// half an exposure earlier. The capture layer's ClockMapper (device clock → host clock, offset
+/// and drift) is meant to replace this body.
+TimeNs midExposureHostNs(std::uint64_t system_timestamp_ns, TimeNs arrival_t_ns,
+                         TimeNs exposure_ns) noexcept {
+  const TimeNs received_ns = system_timestamp_ns == 0
+                                 ? arrival_t_ns
+                                 : static_cast<TimeNs>(system_timestamp_ns) -
+                                       wallMinusMonotonicNs();
+  return std::min(received_ns, arrival_t_ns) - exposure_ns / 2;
+}
+
+/// Owns the GError of one Aravis call.
+class ArvError {
+ public:
+  ArvError() = default;
+  ArvError(const ArvError&) = delete;
+  ArvError& operator=(const ArvError&) = delete;
+  ~ArvError() { clear(); }
+  GError** out() {
+    clear();
+    return &error_;
+  }
+  explicit operator bool() const { return error_ != nullptr; }
+  std::string message() const { return error_ != nullptr ? error_->message : ""; }
+  void clear() {
+    if (error_ != nullptr) g_error_free(error_);
+    error_ = nullptr;
+  }
+
+ private:
+  GError* error_ = nullptr;
+};
+
+std::string orEmpty(const char* text) { return text != nullptr ? text : ""; }
+
+/// Bits per pixel of the unpacked Mono formats copyMonoToGrey8 reads, 0 for any other.
+int monoBits(ArvPixelFormat format) {
+  switch (format) {
+    case ARV_PIXEL_FORMAT_MONO_8: return 8;
+    case ARV_PIXEL_FORMAT_MONO_10: return 10;
+    case ARV_PIXEL_FORMAT_MONO_12: return 12;
+    case ARV_PIXEL_FORMAT_MONO_14: return 14;
+    case ARV_PIXEL_FORMAT_MONO_16: return 16;
+    default: return 0;
+  }
+}
+
+bool isIpv4Address(const std::string& text) {
+  in_addr address{};
+  return inet_pton(AF_INET, text.c_str(), &address) == 1;
+}
+
+std::string describeDevices(const std::vector<AravisDeviceInfo>& devices) {
+  if (devices.empty()) return "Aravis found no camera";
+  std::string text = "Aravis found";
+  for (const AravisDeviceInfo& d : devices)
+    text += " " + d.device_id + " (serial " + d.serial_number + ", " + d.address + ")";
+  return text;
+}
+
+AravisDeviceInfo resolveCamera(const std::string& spec, const std::string& name,
+                               const std::vector<AravisDeviceInfo>& devices) {
+  for (const AravisDeviceInfo& d : devices)
+    if (name == d.serial_number || name == d.device_id || name == d.address) return d;
+  // A camera behind a router answers no broadcast discovery, but arv_camera_new reaches it by
+  // address.
+  if (isIpv4Address(name)) return {name, "", name, "", "", "GigEVision"};
+  throw InputError(spec, "camera", name,
+                   "no camera has this serial number, device id or address; " +
+                       describeDevices(devices));
+}
+
+}  // namespace
+
+std::optional<AravisTrigger> parseAravisTrigger(std::string_view text) {
+  if (text == "free_run") return AravisTrigger{AravisTrigger::Mode::kFreeRun, 0};
+  if (text == "software") return AravisTrigger{AravisTrigger::Mode::kSoftware, 0};
+  constexpr std::string_view kLine = "line:";
+  if (text.substr(0, kLine.size()) != kLine || text.size() == kLine.size() ||
+      text.size() > kLine.size() + 2)
+    return std::nullopt;
+  int line = 0;
+  for (char c : text.substr(kLine.size())) {
+    if (c < '0' || c > '9') return std::nullopt;
+    line = line * 10 + (c - '0');
+  }
+  return AravisTrigger{AravisTrigger::Mode::kLine, line};
+}
+
+std::string toString(const AravisTrigger& trigger) {
+  switch (trigger.mode) {
+    case AravisTrigger::Mode::kFreeRun: return "free_run";
+    case AravisTrigger::Mode::kSoftware: return "software";
+    case AravisTrigger::Mode::kLine: return "line:" + std::to_string(trigger.line);
+  }
+  return "unknown";
+}
+
+Violations AravisOptions::validate() const {
+  Checks checks;
+  if (width_px) checks.atLeast("width_px", *width_px, 1);
+  if (height_px) checks.atLeast("height_px", *height_px, 1);
+  if (pixel_format)
+    checks.require(*pixel_format == "Mono8" || *pixel_format == "Mono10" ||
+                       *pixel_format == "Mono12" || *pixel_format == "Mono14" ||
+                       *pixel_format == "Mono16",
+                   "pixel_format", *pixel_format,
+                   "must be Mono8, Mono10, Mono12, Mono14 or Mono16 (unpacked grey)");
+  if (exposure_us) checks.positive("exposure_us", *exposure_us);
+  if (gain_db) checks.finite("gain_db", *gain_db);
+  if (frame_rate_hz) checks.positive("frame_rate_hz", *frame_rate_hz);
+  if (frame_rate_hz && trigger && trigger->mode != AravisTrigger::Mode::kFreeRun)
+    checks.require(false, "frame_rate_hz", formatValue(*frame_rate_hz),
+                   "applies to trigger free_run only; the trigger sets the rate");
+  if (trigger) checks.inRange("trigger.line", trigger->line, 0, 99);
+  checks.inRange("buffer_count", buffer_count, 2, 1024);
+  if (packet_size_bytes) checks.inRange("packet_size_bytes", *packet_size_bytes, 576, 16384);
+  return checks.take();
+}
+
+std::vector<AravisDeviceInfo> discoverAravisDevices() {
+  arv_update_device_list();
+  std::vector<AravisDeviceInfo> devices;
+  const unsigned count = arv_get_n_devices();
+  for (unsigned i = 0; i < count; ++i)
+    devices.push_back({orEmpty(arv_get_device_id(i)), orEmpty(arv_get_device_serial_nbr(i)),
+                       orEmpty(arv_get_device_address(i)), orEmpty(arv_get_device_vendor(i)),
+                       orEmpty(arv_get_device_model(i)), orEmpty(arv_get_device_protocol(i))});
+  return devices;
+}
+
+namespace {
+
+class AravisCameraStream final : public CameraStream {
+ public:
+  AravisCameraStream(CameraIndex index, std::string spec, std::string given_name)
+      : index_(index), spec_(std::move(spec)), given_name_(std::move(given_name)) {}
+  ~AravisCameraStream() override { close(); }
+  AravisCameraStream(const AravisCameraStream&) = delete;
+  AravisCameraStream& operator=(const AravisCameraStream&) = delete;
+
+  /// Connects and configures; InputError for a camera that does not answer or refuses a feature.
+  void open(const AravisDeviceInfo& device, const AravisOptions& options);
+  void startAcquisition();
+  void close() noexcept;
+  bool softwareTrigger() noexcept;
+
+  GrabStatus grab(CameraFrame& frame, TimeNs timeout_ns) noexcept override;
+  CameraStats stats() const noexcept override;
+  std::string name() const override {
+    if (settings_.device_id.empty()) return "aravis:" + given_name_;
+    return "aravis:" + settings_.device_id + " (" + settings_.address + ")";
+  }
+  const AravisCameraSettings& settings() const { return settings_; }
+
+ private:
+  [[noreturn]] void refuse(const std::string& feature, const std::string& value,
+                           const std::string& rule) const {
+    throw InputError(spec_, given_name_ + "." + feature, value, rule);
+  }
+  void setInteger(const char* feature, int value);
+  void setFloat(const char* feature, double value, void (*set)(ArvCamera*, double, GError**),
+                void (*bounds)(ArvCamera*, double*, double*, GError**));
+  void setTrigger(const AravisTrigger& trigger);
+  void readSettings(const AravisDeviceInfo& device, const AravisOptions& options);
+  void createStream(int buffer_count);
+  void updatePacketStats() noexcept;
+  static void onControlLost(ArvDevice* device, gpointer self);
+
+  const CameraIndex index_;
+  const std::string spec_;
+  const std::string given_name_;
+  AravisCameraSettings settings_;
+
+  // stream_mutex_ keeps close() from releasing the stream under a waiting grab();
+  // control_mutex_ does the same for the camera under fireSoftwareTrigger().
+  std::mutex stream_mutex_;
+  std::mutex control_mutex_;
+  ArvCamera* camera_ = nullptr;
+  ArvStream* stream_ = nullptr;
+  gulong control_lost_handler_ = 0;
+  std::atomic<bool> running_{false};
+  std::atomic<bool> lost_{false};
+
+  int bits_per_pixel_ = 8;
+  TimeNs exposure_ns_ = 0;
+  BlockIdTracker ids_;
+  std::int64_t lost_since_frame_ = 0;
+  static constexpr guint kNoInfo = std::numeric_limits<guint>::max();
+  guint missing_packets_info_ = kNoInfo;
+  guint resent_packets_info_ = kNoInfo;
+
+  std::atomic<std::int64_t> frames_{0};
+  std::atomic<std::int64_t> dropped_{0};
+  std::atomic<std::int64_t> incomplete_{0};
+  std::atomic<std::int64_t> missing_packets_{0};
+  std::atomic<std::int64_t> resent_packets_{0};
+};
+
+void AravisCameraStream::setInteger(const char* feature, int value) {
+  ArvError error;
+  gint64 lo = 0, hi = 0;
+  arv_camera_get_integer_bounds(camera_, feature, &lo, &hi, error.out());
+  if (error) refuse(feature, std::to_string(value), "camera refuses it: " + error.message());
+  // The fake camera (and some real ones) accept writes outside the bounds they report.
+  if (value < lo || value > hi)
+    refuse(feature, std::to_string(value),
+           "out of the camera's range [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+  arv_camera_set_integer(camera_, feature, value, error.out());
+  if (error) refuse(feature, std::to_string(value), "camera refuses it: " + error.message());
+  const gint64 read_back = arv_camera_get_integer(camera_, feature, error.out());
+  if (error || read_back != value)
+    refuse(feature, std::to_string(value),
+           "camera reads back " + std::to_string(read_back) + " " + error.message());
+}
+
+void AravisCameraStream::setFloat(const char* feature, double value,
+                                  void (*set)(ArvCamera*, double, GError**),
+                                  void (*bounds)(ArvCamera*, double*, double*, GError**)) {
+  ArvError error;
+  double lo = 0.0, hi = 0.0;
+  bounds(camera_, &lo, &hi, error.out());
+  if (error) refuse(feature, formatValue(value), "camera has no such feature: " + error.message());
+  if (!(value >= lo && value <= hi))
+    refuse(feature, formatValue(value),
+           "out of the camera's range [" + formatValue(lo) + ", " + formatValue(hi) + "]");
+  set(camera_, value, error.out());
+  if (error) refuse(feature, formatValue(value), "camera refuses it: " + error.message());
+}
+
+void AravisCameraStream::setTrigger(const AravisTrigger& trigger) {
+  ArvError error;
+  if (trigger.mode == AravisTrigger::Mode::kFreeRun) {
+    arv_camera_clear_triggers(camera_, error.out());
+  } else {
+    const std::string source = trigger.mode == AravisTrigger::Mode::kSoftware
+                                   ? "Software"
+                                   : "Line" + std::to_string(trigger.line);
+    arv_camera_set_trigger(camera_, source.c_str(), error.out());
+  }
+  if (error) refuse("Trigger", toString(trigger), "camera refuses it: " + error.message());
+}
+
+void AravisCameraStream::readSettings(const AravisDeviceInfo& device,
+                                      const AravisOptions& options) {
+  ArvError error;
+  settings_.device_id = orEmpty(arv_camera_get_device_id(camera_, error.out()));
+  if (settings_.device_id.empty()) settings_.device_id = device.device_id;
+  settings_.serial_number = orEmpty(arv_camera_get_device_serial_number(camera_, error.out()));
+  if (settings_.serial_number.empty()) settings_.serial_number = device.serial_number;
+  settings_.address = device.address;
+  gint x = 0, y = 0, width = 0, height = 0;
+  arv_camera_get_region(camera_, &x, &y, &width, &height, error.out());
+  settings_.width_px = width;
+  settings_.height_px = height;
+  settings_.pixel_format = orEmpty(arv_camera_get_pixel_format_as_string(camera_, error.out()));
+  if (arv_camera_is_exposure_time_available(camera_, error.out()))
+    settings_.exposure_us = arv_camera_get_exposure_time(camera_, error.out());
+  if (arv_camera_is_gain_available(camera_, error.out()))
+    settings_.gain_db = arv_camera_get_gain(camera_, error.out());
+  if (arv_camera_is_frame_rate_available(camera_, error.out()))
+    settings_.frame_rate_hz = arv_camera_get_frame_rate(camera_, error.out());
+  if (!std::isfinite(settings_.exposure_us)) settings_.exposure_us = 0.0;
+  if (!std::isfinite(settings_.gain_db)) settings_.gain_db = 0.0;
+  if (!std::isfinite(settings_.frame_rate_hz)) settings_.frame_rate_hz = 0.0;
+  settings_.trigger_known = false;
+  if (options.trigger) {
+    settings_.trigger = *options.trigger;
+    settings_.trigger_known = true;
+  } else {
+    const std::string mode = orEmpty(arv_camera_get_string(camera_, "TriggerMode", error.out()));
+    const std::string source =
+        orEmpty(arv_camera_get_string(camera_, "TriggerSource", error.out()));
+    if (mode == "Off") {
+      settings_.trigger = {AravisTrigger::Mode::kFreeRun, 0};
+      settings_.trigger_known = true;
+    } else if (mode == "On" && source == "Software") {
+      settings_.trigger = {AravisTrigger::Mode::kSoftware, 0};
+      settings_.trigger_known = true;
+    } else if (mode == "On" && source.rfind("Line", 0) == 0) {
+      if (auto parsed = parseAravisTrigger("line:" + source.substr(4))) {
+        settings_.trigger = *parsed;
+        settings_.trigger_known = true;
+      }
+    }
+  }
+}
+
+void AravisCameraStream::createStream(int buffer_count) {
+  ArvError error;
+  const guint payload = arv_camera_get_payload(camera_, error.out());
+  if (error || payload == 0) refuse("PayloadSize", "", "camera reports none: " + error.message());
+  stream_ = arv_camera_create_stream(camera_, nullptr, nullptr, error.out());
+  if (stream_ == nullptr)
+    throw InputError(spec_, "camera", given_name_, "cannot open its stream: " + error.message());
+  for (int i = 0; i < buffer_count; ++i)
+    arv_stream_push_buffer(stream_, arv_buffer_new(payload, nullptr));
+  const guint infos = arv_stream_get_n_infos(stream_);
+  for (guint i = 0; i < infos; ++i) {
+    const std::string info = orEmpty(arv_stream_get_info_name(stream_, i));
+    if (info == "n_missing_packets") missing_packets_info_ = i;
+    if (info == "n_resent_packets") resent_packets_info_ = i;
+  }
+}
+
+void AravisCameraStream::open(const AravisDeviceInfo& device, const AravisOptions& options) {
+  close();
+  settings_ = {};
+  ArvError error;
+  ArvCamera* camera = arv_camera_new(device.device_id.c_str(), error.out());
+  if (camera == nullptr)
+    throw InputError(spec_, "camera", given_name_,
+                     "cannot open " + device.device_id + ": " + error.message());
+  {
+    std::lock_guard lock(control_mutex_);
+    camera_ = camera;
+  }
+  try {
+    if (options.packet_size_bytes && arv_camera_is_gv_device(camera_)) {
+      arv_camera_gv_set_packet_size(camera_, *options.packet_size_bytes, error.out());
+      if (error)
+        refuse("GevSCPSPacketSize", std::to_string(*options.packet_size_bytes),
+               "camera refuses it: " + error.message());
+    }
+    if (options.width_px) setInteger("Width", *options.width_px);
+    if (options.height_px) setInteger("Height", *options.height_px);
+    if (options.pixel_format) {
+      arv_camera_set_pixel_format_from_string(camera_, options.pixel_format->c_str(),
+                                              error.out());
+      if (error) refuse("PixelFormat", *options.pixel_format, "camera refuses it: " + error.message());
+    }
+    const ArvPixelFormat format = arv_camera_get_pixel_format(camera_, error.out());
+    bits_per_pixel_ = monoBits(format);
+    if (bits_per_pixel_ == 0)
+      refuse("PixelFormat", orEmpty(arv_camera_get_pixel_format_as_string(camera_, error.out())),
+             "fingertrack reads Mono8, Mono10, Mono12, Mono14 or Mono16; set pixel_format");
+    if (options.exposure_us) {
+      if (arv_camera_is_exposure_auto_available(camera_, error.out()))
+        arv_camera_set_exposure_time_auto(camera_, ARV_AUTO_OFF, error.out());
+      setFloat("ExposureTime", *options.exposure_us, arv_camera_set_exposure_time,
+               arv_camera_get_exposure_time_bounds);
+    }
+    if (options.gain_db) {
+      if (arv_camera_is_gain_auto_available(camera_, error.out()))
+        arv_camera_set_gain_auto(camera_, ARV_AUTO_OFF, error.out());
+      setFloat("Gain", *options.gain_db, arv_camera_set_gain, arv_camera_get_gain_bounds);
+    }
+    // Before the trigger: Aravis turns triggers off when it sets a frame rate.
+    if (options.frame_rate_hz)
+      setFloat("AcquisitionFrameRate", *options.frame_rate_hz, arv_camera_set_frame_rate,
+               arv_camera_get_frame_rate_bounds);
+    if (options.trigger) setTrigger(*options.trigger);
+    arv_camera_set_acquisition_mode(camera_, ARV_ACQUISITION_MODE_CONTINUOUS, error.out());
+    if (error) refuse("AcquisitionMode", "Continuous", "camera refuses it: " + error.message());
+    readSettings(device, options);
+    exposure_ns_ = static_cast<TimeNs>(std::llround(settings_.exposure_us * 1000.0));
+    createStream(options.buffer_count);
+  } catch (...) {
+    close();
+    throw;
+  }
+  control_lost_handler_ = g_signal_connect_data(
+      arv_camera_get_device(camera_), "control-lost",
+      reinterpret_cast<GCallback>(&AravisCameraStream::onControlLost), this, nullptr,
+      GConnectFlags{});
+}
+
+void AravisCameraStream::onControlLost(ArvDevice*, gpointer self) {
+  static_cast<AravisCameraStream*>(self)->lost_ = true;
+}
+
+void AravisCameraStream::startAcquisition() {
+  ids_ = {};
+  lost_since_frame_ = 0;
+  frames_ = dropped_ = incomplete_ = missing_packets_ = resent_packets_ = 0;
+  lost_ = false;
+  ArvError error;
+  arv_camera_start_acquisition(camera_, error.out());
+  if (error)
+    throw InputError(spec_, "camera", given_name_,
+                     "cannot start acquisition: " + error.message());
+  running_ = true;
+}
+
+void AravisCameraStream::close() noexcept {
+  running_ = false;
+  std::lock_guard stream_lock(stream_mutex_);
+  std::lock_guard control_lock(control_mutex_);
+  if (camera_ != nullptr) {
+    ArvError error;
+    arv_camera_stop_acquisition(camera_, error.out());
+  }
+  if (stream_ != nullptr) {
+    updatePacketStats();
+    g_object_unref(stream_);  // frees the buffers of both queues
+    stream_ = nullptr;
+  }
+  if (camera_ != nullptr) {
+    if (control_lost_handler_ != 0)
+      g_signal_handler_disconnect(arv_camera_get_device(camera_), control_lost_handler_);
+    control_lost_handler_ = 0;
+    g_object_unref(camera_);  // releases the GigE Vision control channel
+    camera_ = nullptr;
+  }
+}
+
+bool AravisCameraStream::softwareTrigger() noexcept {
+  std::lock_guard lock(control_mutex_);
+  if (camera_ == nullptr || !running_) return false;
+  ArvError error;
+  arv_camera_software_trigger(camera_, error.out());
+  return !error;
+}
+
+void AravisCameraStream::updatePacketStats() noexcept {
+  if (missing_packets_info_ != kNoInfo)
+    missing_packets_ = static_cast<std::int64_t>(
+        arv_stream_get_info_uint64(stream_, missing_packets_info_));
+  if (resent_packets_info_ != kNoInfo)
+    resent_packets_ = static_cast<std::int64_t>(
+        arv_stream_get_info_uint64(stream_, resent_packets_info_));
+}
+
+GrabStatus AravisCameraStream::grab(CameraFrame& frame, TimeNs timeout_ns) noexcept {
+  if (!running_) return GrabStatus::kDeviceLost;
+  std::lock_guard lock(stream_mutex_);
+  if (stream_ == nullptr || !running_) return GrabStatus::kDeviceLost;
+  const TimeNs deadline_ns = clockNs(CLOCK_MONOTONIC) + timeout_ns;
+  while (true) {
+    if (lost_) return GrabStatus::kDeviceLost;
+    const TimeNs remaining_ns = deadline_ns - clockNs(CLOCK_MONOTONIC);
+    if (remaining_ns <= 0) return GrabStatus::kTimeout;
+    ArvBuffer* buffer = arv_stream_timeout_pop_buffer(
+        stream_, static_cast<guint64>(std::max<TimeNs>(remaining_ns / 1000, 1)));
+    if (buffer == nullptr) {
+      updatePacketStats();
+      return lost_ ? GrabStatus::kDeviceLost : GrabStatus::kTimeout;
+    }
+    const TimeNs arrival_t_ns = clockNs(CLOCK_MONOTONIC);
+    const BlockIdTracker::Step step = ids_.next(arv_buffer_get_frame_id(buffer));
+    dropped_ += step.dropped_before;
+
+    bool complete = arv_buffer_get_status(buffer) == ARV_BUFFER_STATUS_SUCCESS;
+    if (complete) {
+      size_t size = 0;
+      const void* data = arv_buffer_get_image_data(buffer, &size);
+      const int width = arv_buffer_get_image_width(buffer);
+      const int height = arv_buffer_get_image_height(buffer);
+      const int bits = monoBits(arv_buffer_get_image_pixel_format(buffer));
+      gint x_padding = 0, y_padding = 0;
+      arv_buffer_get_image_padding(buffer, &x_padding, &y_padding);
+      const std::ptrdiff_t stride =
+          static_cast<std::ptrdiff_t>(width) * (bits > 8 ? 2 : 1) + x_padding;
+      complete = bits != 0 && copyMonoToGrey8(data, size, width, height, stride, bits, frame.image);
+    }
+    if (!complete) {
+      ++incomplete_;
+      lost_since_frame_ += step.dropped_before + 1;
+      arv_stream_push_buffer(stream_, buffer);
+      continue;
+    }
+    frame.camera = index_;
+    frame.sequence = step.sequence;
+    const guint64 device_ns = arv_buffer_get_timestamp(buffer);
+    frame.device_t_ns = device_ns == 0 ? kNoDeviceTime : static_cast<std::int64_t>(device_ns);
+    frame.arrival_t_ns = arrival_t_ns;
+    frame.t_ns = midExposureHostNs(arv_buffer_get_system_timestamp(buffer), arrival_t_ns,
+                                   exposure_ns_);
+    frame.dropped_before = lost_since_frame_ + step.dropped_before;
+    lost_since_frame_ = 0;
+    arv_stream_push_buffer(stream_, buffer);
+    ++frames_;
+    updatePacketStats();
+    return GrabStatus::kFrame;
+  }
+}
+
+CameraStats AravisCameraStream::stats() const noexcept {
+  CameraStats s;
+  s.frames = frames_;
+  s.dropped = dropped_;
+  s.incomplete = incomplete_;
+  s.missing_packets = missing_packets_;
+  s.resent_packets = resent_packets_;
+  return s;
+}
+
+}  // namespace
+
+struct AravisSource::Impl {
+  std::string spec;
+  std::vector<std::string> names;
+  AravisOptions options;
+  std::vector<std::unique_ptr<AravisCameraStream>> cameras;
+  TimeNs wall_offset_ns = 0;
+};
+
+AravisSource::AravisSource(std::vector<std::string> camera_names, AravisOptions options)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->spec = "aravis:";
+  for (std::size_t i = 0; i < camera_names.size(); ++i)
+    impl_->spec += (i == 0 ? "" : ",") + camera_names[i];
+  if (camera_names.empty())
+    throw InputError(impl_->spec, "camera", "", "name at least one camera");
+  throwIfInvalid(impl_->spec, options.validate());
+  for (std::size_t i = 0; i < camera_names.size(); ++i)
+    impl_->cameras.push_back(std::make_unique<AravisCameraStream>(static_cast<CameraIndex>(i),
+                                                                  impl_->spec, camera_names[i]));
+  impl_->names = std::move(camera_names);
+  impl_->options = std::move(options);
+}
+
+AravisSource::~AravisSource() { stop(); }
+
+int AravisSource::cameraCount() const { return static_cast<int>(impl_->cameras.size()); }
+
+CameraStream& AravisSource::camera(CameraIndex index) {
+  return *impl_->cameras.at(static_cast<std::size_t>(index));
+}
+
+TimeNs AravisSource::wallOffsetNs() const { return impl_->wall_offset_ns; }
+
+const AravisCameraSettings& AravisSource::settings(CameraIndex index) const {
+  return impl_->cameras.at(static_cast<std::size_t>(index))->settings();
+}
+
+const std::string& AravisSource::spec() const { return impl_->spec; }
+
+void AravisSource::start() {
+  stop();
+  const std::vector<AravisDeviceInfo> devices = discoverAravisDevices();
+  std::vector<AravisDeviceInfo> resolved;
+  for (const std::string& name : impl_->names) {
+    AravisDeviceInfo device = resolveCamera(impl_->spec, name, devices);
+    for (std::size_t j = 0; j < resolved.size(); ++j)
+      if (resolved[j].device_id == device.device_id)
+        throw InputError(impl_->spec, "camera", name,
+                         "names the same camera as " + impl_->names[j]);
+    resolved.push_back(std::move(device));
+  }
+  try {
+    for (std::size_t i = 0; i < resolved.size(); ++i)
+      impl_->cameras[i]->open(resolved[i], impl_->options);
+    for (auto& camera : impl_->cameras) camera->startAcquisition();
+  } catch (...) {
+    stop();
+    throw;
+  }
+  impl_->wall_offset_ns = wallMinusMonotonicNs();
+}
+
+void AravisSource::stop() noexcept {
+  for (auto& camera : impl_->cameras) camera->close();
+}
+
+bool AravisSource::fireSoftwareTrigger() noexcept {
+  bool all = true;
+  for (auto& camera : impl_->cameras) all = camera->softwareTrigger() && all;
+  return all;
+}
+
+std::unique_ptr<AravisSource> openAravisSource(const std::vector<std::string>& camera_names,
+                                               const AravisOptions& options) {
+  return std::make_unique<AravisSource>(camera_names, options);
+}
+
+}  // namespace fingertrack
