@@ -277,11 +277,18 @@ void AravisCameraStream::setTrigger(const AravisTrigger& trigger) {
 void AravisCameraStream::readSettings(const AravisDeviceInfo& device,
                                       const AravisOptions& options) {
   ArvError error;
-  settings_.device_id = orEmpty(arv_camera_get_device_id(camera_, error.out()));
-  if (settings_.device_id.empty()) settings_.device_id = device.device_id;
-  settings_.serial_number = orEmpty(arv_camera_get_device_serial_number(camera_, error.out()));
-  if (settings_.serial_number.empty()) settings_.serial_number = device.serial_number;
+  settings_.device_id = device.device_id;
+  settings_.serial_number = device.serial_number;
   settings_.address = device.address;
+  if (settings_.serial_number.empty()) {  // reached by address, not discovered
+    settings_.serial_number =
+        orEmpty(arv_camera_get_device_serial_number(camera_, error.out()));
+    const std::string vendor = orEmpty(arv_camera_get_vendor_name(camera_, error.out()));
+    const std::string model = orEmpty(arv_camera_get_model_name(camera_, error.out()));
+    // Aravis names discovered GigE cameras vendor-model-serial; do the same.
+    if (!vendor.empty() && !settings_.serial_number.empty())
+      settings_.device_id = vendor + "-" + model + "-" + settings_.serial_number;
+  }
   gint x = 0, y = 0, width = 0, height = 0;
   arv_camera_get_region(camera_, &x, &y, &width, &height, error.out());
   settings_.width_px = width;

@@ -1,0 +1,139 @@
+#include "fingertrack/aravis/frame_decoding.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <vector>
+
+#include "fingertrack/aravis/aravis_source.hpp"
+
+namespace fingertrack {
+namespace {
+
+std::vector<BlockIdTracker::Step> feed(const std::vector<std::uint64_t>& ids) {
+  BlockIdTracker tracker;
+  std::vector<BlockIdTracker::Step> steps;
+  for (std::uint64_t id : ids) steps.push_back(tracker.next(id));
+  return steps;
+}
+
+TEST(BlockIdTracker, ConsecutiveIdsDropNothing) {
+  const auto steps = feed({7, 8, 9});
+  EXPECT_EQ(steps[0].sequence, 7);
+  EXPECT_EQ(steps[2].sequence, 9);
+  for (const auto& s : steps) EXPECT_EQ(s.dropped_before, 0);
+}
+
+TEST(BlockIdTracker, GapsCountAsDropped) {
+  const auto steps = feed({100, 101, 104, 105});
+  EXPECT_EQ(steps[2].sequence, 104);
+  EXPECT_EQ(steps[2].dropped_before, 2);
+  EXPECT_EQ(steps[3].dropped_before, 0);
+}
+
+TEST(BlockIdTracker, GigEVisionWrapSkipsTheReservedZero) {
+  const auto steps = feed({65534, 65535, 1, 2});
+  EXPECT_EQ(steps[2].sequence, 65536);
+  EXPECT_EQ(steps[2].dropped_before, 0);
+  EXPECT_EQ(steps[3].sequence, 65537);
+}
+
+TEST(BlockIdTracker, WrapWithLossCountsTheLostFramesOnly) {
+  // 65535 and 1 were lost; 0 is no frame.
+  const auto steps = feed({65534, 2});
+  EXPECT_EQ(steps[1].dropped_before, 2);
+  EXPECT_EQ(steps[1].sequence, 65534 + 3);
+}
+
+TEST(BlockIdTracker, ACameraThatSendsZeroIsNotChargedForIt) {
+  const auto steps = feed({65535, 0, 1, 65535, 1});
+  EXPECT_EQ(steps[1].dropped_before, 0);
+  EXPECT_EQ(steps[1].sequence, 65536);
+  EXPECT_EQ(steps[2].sequence, 65537);
+  // This camera uses 0, so 65535 → 1 did lose frame 0.
+  EXPECT_EQ(steps[4].dropped_before, 1);
+}
+
+TEST(BlockIdTracker, SixtyFourBitIdsDoNotWrapAt16Bits) {
+  const auto steps = feed({70000, 70001, 70003});
+  EXPECT_EQ(steps[1].dropped_before, 0);
+  EXPECT_EQ(steps[2].dropped_before, 1);
+  EXPECT_EQ(steps[2].sequence, 70003);
+}
+
+TEST(BlockIdTracker, ARestartedCounterResynchronisesWithoutAHugeGap) {
+  const auto steps = feed({500, 501, 3, 4});
+  EXPECT_EQ(steps[2].dropped_before, 0);
+  EXPECT_EQ(steps[2].sequence, 502);
+  EXPECT_EQ(steps[3].sequence, 503);
+}
+
+TEST(CopyMonoToGrey8, Mono8RowsWithPaddingArePacked) {
+  const std::vector<std::uint8_t> data = {1, 2, 3, 99, 4, 5, 6, 99};
+  Image out;
+  ASSERT_TRUE(copyMonoToGrey8(data.data(), data.size(), 3, 2, 4, 8, out));
+  EXPECT_EQ(out.width_px, 3);
+  EXPECT_EQ(out.height_px, 2);
+  EXPECT_EQ(out.pixels, (std::vector<std::uint8_t>{1, 2, 3, 4, 5, 6}));
+}
+
+TEST(CopyMonoToGrey8, WideFormatsKeepTheirTopEightBits) {
+  // Little endian: 0x1234, 0xFFFF, 0x0000, 0x0100.
+  const std::vector<std::uint8_t> mono16 = {0x34, 0x12, 0xFF, 0xFF, 0x00, 0x00, 0x00, 0x01};
+  Image out;
+  ASSERT_TRUE(copyMonoToGrey8(mono16.data(), mono16.size(), 2, 2, 4, 16, out));
+  EXPECT_EQ(out.pixels, (std::vector<std::uint8_t>{0x12, 0xFF, 0x00, 0x01}));
+
+  // Mono12: 0xABC → 0xAB, full scale 0xFFF → 255, and a stray high bit saturates.
+  const std::vector<std::uint8_t> mono12 = {0xBC, 0x0A, 0xFF, 0x0F, 0x10, 0x00, 0xFF, 0xFF};
+  ASSERT_TRUE(copyMonoToGrey8(mono12.data(), mono12.size(), 4, 1, 8, 12, out));
+  EXPECT_EQ(out.pixels, (std::vector<std::uint8_t>{0xAB, 0xFF, 0x01, 0xFF}));
+}
+
+TEST(CopyMonoToGrey8, ShortBufferIsRejectedAndLeavesTheImage) {
+  const std::vector<std::uint8_t> data(11, 7);
+  Image out(2, 2, 5);
+  EXPECT_FALSE(copyMonoToGrey8(data.data(), data.size(), 3, 4, 3, 8, out));
+  EXPECT_FALSE(copyMonoToGrey8(data.data(), data.size(), 3, 2, 2, 8, out));  // stride < row
+  EXPECT_FALSE(copyMonoToGrey8(data.data(), data.size(), 2, 2, 4, 24, out));
+  EXPECT_EQ(out.width_px, 2);
+  EXPECT_EQ(out.pixels, (std::vector<std::uint8_t>(4, 5)));
+}
+
+TEST(CopyMonoToGrey8, SecondFrameReusesTheMemory) {
+  const std::vector<std::uint8_t> data(64 * 48, 3);
+  Image out;
+  ASSERT_TRUE(copyMonoToGrey8(data.data(), data.size(), 64, 48, 64, 8, out));
+  const std::uint8_t* memory = out.pixels.data();
+  ASSERT_TRUE(copyMonoToGrey8(data.data(), data.size(), 64, 48, 64, 8, out));
+  EXPECT_EQ(out.pixels.data(), memory);
+}
+
+TEST(AravisTrigger, ParsesTheThreeModes) {
+  EXPECT_EQ(parseAravisTrigger("free_run"), (AravisTrigger{AravisTrigger::Mode::kFreeRun, 0}));
+  EXPECT_EQ(parseAravisTrigger("software"), (AravisTrigger{AravisTrigger::Mode::kSoftware, 0}));
+  EXPECT_EQ(parseAravisTrigger("line:2"), (AravisTrigger{AravisTrigger::Mode::kLine, 2}));
+  EXPECT_EQ(toString(*parseAravisTrigger("line:12")), "line:12");
+  for (const char* bad : {"", "line:", "line:x", "line:-1", "line:123", "Software", "hw"})
+    EXPECT_FALSE(parseAravisTrigger(bad).has_value()) << bad;
+}
+
+TEST(AravisOptions, DefaultsAreValidAndEveryBadValueIsNamed) {
+  EXPECT_TRUE(AravisOptions{}.validate().empty());
+  AravisOptions bad;
+  bad.width_px = 0;
+  bad.pixel_format = "RGB8";
+  bad.exposure_us = -1.0;
+  bad.frame_rate_hz = 30.0;
+  bad.trigger = AravisTrigger{AravisTrigger::Mode::kSoftware, 0};
+  bad.buffer_count = 1;
+  bad.packet_size_bytes = 100;
+  std::vector<std::string> keys;
+  for (const Violation& v : bad.validate()) keys.push_back(v.key);
+  EXPECT_EQ(keys, (std::vector<std::string>{"width_px", "pixel_format", "exposure_us",
+                                            "frame_rate_hz", "buffer_count",
+                                            "packet_size_bytes"}));
+}
+
+}  // namespace
+}  // namespace fingertrack
