@@ -12,7 +12,7 @@ target_compile_options(ftmodel_preload PRIVATE -fno-sanitize=all)
 target_link_libraries(ftmodel_preload PRIVATE ft_warnings ${CMAKE_DL_LIBS})
 
 find_program(V4L2_CTL v4l2-ctl REQUIRED)
-ft_add_test(v4l2_test SOURCES v4l2_source_test.cpp v4l2_ctl_test.cpp DEPS ft_v4l2 ft_v4l2_model)
+ft_add_test(v4l2_test SOURCES v4l2_source_test.cpp v4l2_ctl_test.cpp v4l2_allocation_test.cpp DEPS ft_v4l2 ft_v4l2_model)
 add_dependencies(v4l2_test ftmodel_preload)
 target_compile_definitions(v4l2_test PRIVATE
   FTMODEL_PRELOAD="$<TARGET_FILE:ftmodel_preload>" V4L2_CTL="${V4L2_CTL}")

@@ -12,7 +12,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
-#include <deque>
 #include <stdexcept>
 
 namespace fingertrack::test {
@@ -119,7 +118,10 @@ struct V4l2DeviceModel::Device {
   std::vector<bool> queued;
   std::vector<int> mapped;
   std::vector<std::uint32_t> bytes_used;
-  std::deque<std::uint32_t> queue;
+  // FIFO of queued buffer indices in a fixed ring, so steady streaming allocates nothing.
+  std::vector<std::uint32_t> queue_ring;
+  std::size_t queue_head = 0;
+  std::size_t queue_size = 0;
 
   bool streaming = false;
   std::int64_t stream_start_ns = 0;
@@ -171,7 +173,7 @@ struct V4l2DeviceModel::Device {
     queued.clear();
     mapped.clear();
     bytes_used.clear();
-    queue.clear();
+    clearQueue();
     owner_fd = -1;
     ++generation;
   }
@@ -191,7 +193,27 @@ struct V4l2DeviceModel::Device {
     queued.assign(count, false);
     mapped.assign(count, 0);
     bytes_used.assign(count, 0);
+    queue_ring.assign(count, 0);
+    clearQueue();
     return 0;
+  }
+
+  void clearQueue() {
+    queue_head = 0;
+    queue_size = 0;
+    queued.assign(buffer_count, false);
+  }
+  void pushQueue(std::uint32_t index) {
+    queue_ring[(queue_head + queue_size) % queue_ring.size()] = index;
+    ++queue_size;
+    queued[index] = true;
+  }
+  std::uint32_t popQueue() {
+    const std::uint32_t index = queue_ring[queue_head];
+    queue_head = (queue_head + 1) % queue_ring.size();
+    --queue_size;
+    queued[index] = false;
+    return index;
   }
 
   void describe(std::uint32_t index, v4l2_buffer& buffer) const {
@@ -223,6 +245,7 @@ void V4l2DeviceModel::addDevice(const std::string& path, const DeviceModelConfig
   device->config = config;
   device->exposure_100us = config.exposure_100us;
   device->interval_ns = config.frame_interval_ns;
+  device->delivered.reserve(1 << 16);  // recording frames allocates nothing while streaming
   device->pix.width = static_cast<std::uint32_t>(config.width_px);
   device->pix.height = static_cast<std::uint32_t>(config.height_px);
   device->pix.pixelformat = config.pixel_format;
@@ -455,8 +478,7 @@ int V4l2DeviceModel::handleIoctl(Device& device, int fd, unsigned long request, 
       }
       if (request == VIDIOC_QBUF) {
         if (device.queued[buffer.index]) return fail(EINVAL);
-        device.queued[buffer.index] = true;
-        device.queue.push_back(buffer.index);
+        device.pushQueue(buffer.index);
         changed_.notify_all();
       }
       device.describe(buffer.index, buffer);
@@ -477,8 +499,7 @@ int V4l2DeviceModel::handleIoctl(Device& device, int fd, unsigned long request, 
       }
       if (request == VIDIOC_STREAMOFF) {
         device.streaming = false;
-        device.queue.clear();
-        device.queued.assign(device.buffer_count, false);
+        device.clearQueue();
       } else if (!device.streaming) {
         if (device.buffer_count == 0) return fail(EINVAL);
         device.streaming = true;
@@ -501,17 +522,15 @@ int V4l2DeviceModel::dequeue(Device& device, v4l2_buffer& buffer, bool blocking,
     if (!device.streaming) return fail(EINVAL);
     const std::int64_t now = monotonicNs();
     const std::int64_t due = device.nextDueNs();
-    if (!device.queue.empty() && now >= due) break;
+    if (device.queue_size > 0 && now >= due) break;
     if (!blocking) return fail(EAGAIN);
-    if (device.queue.empty()) {
+    if (device.queue_size == 0) {
       changed_.wait(lock);
     } else {
       changed_.wait_until(lock, steadyAt(due));
     }
   }
-  const std::uint32_t index = device.queue.front();
-  device.queue.pop_front();
-  device.queued[index] = false;
+  const std::uint32_t index = device.popQueue();
 
   auto gap = device.config.sequence_gaps.find(device.stream_frames);
   if (gap != device.config.sequence_gaps.end()) device.next_sequence += gap->second;
@@ -584,8 +603,8 @@ short V4l2DeviceModel::readiness(const Device& device, std::int64_t now_ns,
                                  std::int64_t& due_ns) const {
   if (device.unplugged) return POLLERR | POLLHUP;
   // vb2: nothing to wait for without a stream and a queued buffer; a stream waits for buffers.
-  if (!device.streaming) return device.queue.empty() ? POLLERR : 0;
-  if (device.queue.empty()) return 0;
+  if (!device.streaming) return device.queue_size == 0 ? POLLERR : 0;
+  if (device.queue_size == 0) return 0;
   due_ns = std::min(due_ns, device.nextDueNs());
   return now_ns >= device.nextDueNs() ? static_cast<short>(POLLIN | POLLRDNORM) : 0;
 }
