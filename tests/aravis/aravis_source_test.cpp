@@ -97,7 +97,9 @@ class FakeCameraTest : public ::testing::Test {
     for (std::size_t i = 0; i < kFakes.size(); ++i) killFake(i);
   }
 
-  static std::string startFakeCameras() {
+  /// Starts the fake cameras that are not running; `lost_packets_per_thousand` > 0 makes them
+  /// drop that share of their GVSP packets (arv-fake-gv-camera-0.8 -r).
+  static std::string startFakeCameras(int lost_packets_per_thousand = 0) {
     if (!kReexecuted || netnsInode("/proc/self/ns/net") == netnsInode("/proc/1/ns/net"))
       return "not in a private network namespace; refusing to add addresses to the host's lo";
     static bool network_ready = false;
@@ -115,8 +117,9 @@ class FakeCameraTest : public ::testing::Test {
         prctl(PR_SET_PDEATHSIG, SIGKILL);
         const int null = open("/dev/null", O_WRONLY);
         dup2(null, STDOUT_FILENO);
+        const std::string lost = std::to_string(lost_packets_per_thousand);
         execlp("arv-fake-gv-camera-0.8", "arv-fake-gv-camera-0.8", "-i", kFakes[i].address,
-               "-s", kFakes[i].serial, static_cast<char*>(nullptr));
+               "-s", kFakes[i].serial, "-r", lost.c_str(), static_cast<char*>(nullptr));
         std::fprintf(stderr, "cannot run arv-fake-gv-camera-0.8 (package aravis-tools): %s\n",
                      std::strerror(errno));
         std::_Exit(127);
@@ -228,11 +231,16 @@ TEST_F(FakeCameraTest, FramesOfBothCamerasCarryTheTestPatternInOrder) {
     EXPECT_EQ(source->settings(i).pixel_format, "Mono8");
   }
   std::array<CameraFrame, 2> previous;
+  std::array<CameraFrame, 2> frames;
+  std::array<const std::uint8_t*, 2> memory{};
   for (int n = 0; n < kFrames; ++n) {
     for (int i = 0; i < 2; ++i) {
       SCOPED_TRACE("camera " + std::to_string(i) + " frame " + std::to_string(n));
-      CameraFrame frame;
+      CameraFrame& frame = frames[static_cast<std::size_t>(i)];
       ASSERT_EQ(source->camera(i).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
+      if (n == 0) memory[static_cast<std::size_t>(i)] = frame.image.pixels.data();
+      EXPECT_EQ(frame.image.pixels.data(), memory[static_cast<std::size_t>(i)])
+          << "the image memory is reused from frame to frame";
       EXPECT_EQ(frame.camera, i);
       EXPECT_EQ(frame.image.width_px, 512);
       EXPECT_EQ(frame.image.height_px, 512);
@@ -294,6 +302,36 @@ TEST_F(FakeCameraTest, SequenceStaysMonotonicAcrossTheBlockIdWrap) {
   EXPECT_EQ(source->camera(0).stats().frames, 1001);
 }
 
+TEST_F(FakeCameraTest, LostPacketsAreCountedAndDamagedFramesSkipped) {
+  for (std::size_t i = 0; i < kFakes.size(); ++i) killFake(i);
+  ASSERT_EQ(startFakeCameras(1), "");  // 0.1 % of the ~190 packets of a frame: ~10 in 50 frames
+  AravisOptions options;
+  options.frame_rate_hz = 100.0;
+  auto source = openAravisSource({kFakes[0].serial}, options);
+  source->start();
+  CameraFrame frame;
+  constexpr int kFrames = 50;
+  std::int64_t dropped_before = 0;
+  for (int n = 0; n < kFrames; ++n) {
+    ASSERT_EQ(source->camera(0).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
+    EXPECT_GE(testPatternPhase(frame.image, 1.0), 0) << "a damaged frame was handed out";
+    dropped_before += frame.dropped_before;
+  }
+  const CameraStats stats = source->camera(0).stats();
+  SCOPED_TRACE("missing " + std::to_string(stats.missing_packets) + " resent " +
+               std::to_string(stats.resent_packets) + " incomplete " +
+               std::to_string(stats.incomplete) + " dropped " + std::to_string(stats.dropped));
+  RecordProperty("missing_packets", static_cast<int>(stats.missing_packets));
+  RecordProperty("resent_packets", static_cast<int>(stats.resent_packets));
+  RecordProperty("incomplete", static_cast<int>(stats.incomplete));
+  EXPECT_EQ(stats.frames, kFrames);
+  EXPECT_GT(stats.missing_packets, 0);
+  // A lost packet is either resent (the frame is complete after all) or its frame is given up:
+  // counted incomplete, skipped, and charged to the next frame's dropped_before.
+  EXPECT_GT(stats.resent_packets + stats.incomplete, 0);
+  EXPECT_EQ(dropped_before, stats.incomplete + stats.dropped);
+}
+
 TEST_F(FakeCameraTest, UnknownCameraIsAnInputErrorNamingIt) {
   const InputError e = startError({kFakes[0].serial, "NO-SUCH-CAMERA"}, {});
   EXPECT_EQ(e.file(), "aravis:SERIAL0,NO-SUCH-CAMERA");
@@ -320,6 +358,7 @@ TEST_F(FakeCameraTest, OptionsReachTheCameraAndReadBack) {
   options.frame_rate_hz = 50.0;
   options.gain_db = 0.0;
   options.trigger = AravisTrigger{};
+  options.packet_size_bytes = 1000;
   auto source = openAravisSource(serials(), options);
   source->start();
   for (int i = 0; i < 2; ++i) {
@@ -347,6 +386,7 @@ TEST_F(FakeCameraTest, OptionsReachTheCameraAndReadBack) {
   EXPECT_DOUBLE_EQ(arv_camera_get_exposure_time(camera, &error), 100'000.0);
   EXPECT_DOUBLE_EQ(arv_camera_get_frame_rate(camera, &error), 50.0);
   EXPECT_STREQ(arv_camera_get_string(camera, "TriggerMode", &error), "Off");
+  EXPECT_EQ(arv_camera_gv_get_packet_size(camera, &error), 1000);
   EXPECT_EQ(error, nullptr);
   if (error != nullptr) g_error_free(error);
   g_object_unref(camera);
