@@ -5,7 +5,7 @@
 // frame that can no longer find partners is dropped (released to the pool) and counted.
 //
 // Thread safety: push() may be called concurrently by one capture thread per camera (a mutex
-// guards the pairer; it holds it for a few hundred ns per frame). Offline, one thread pushes
+// guards the pairer; under it push() only compares the waiting frames and counts). Offline, one thread pushes
 // camera by camera and the result depends only on the frames, never on timing.
 // Nothing allocates after construction.
 #include <array>
