@@ -15,6 +15,8 @@ namespace {
 
 struct SimCamera {
   double drift_ppm = 100.0;
+  /// The drift changes at this rate (warming up).
+  double drift_change_ppm_per_s = 0.0;
   double fps = 30.0;
   /// Delay = floor + exponential(mean_excess); outliers add 1..20 ms.
   TimeNs delay_floor_ns = 50'000;
@@ -30,8 +32,9 @@ struct SimCamera {
     return host_start_ns + static_cast<TimeNs>(std::llround(static_cast<double>(k) * 1e9 / fps));
   }
   std::int64_t deviceTime(TimeNs host) const {
-    return device_origin_ns + static_cast<std::int64_t>(std::llround(
-                                  static_cast<double>(host - host_start_ns) * (1.0 + drift_ppm * 1e-6)));
+    const double t = static_cast<double>(host - host_start_ns);
+    const double drift = (drift_ppm + 0.5 * drift_change_ppm_per_s * t * 1e-9) * 1e-6;
+    return device_origin_ns + static_cast<std::int64_t>(std::llround(t * (1.0 + drift)));
   }
   TimeNs delay() {
     std::exponential_distribution<double> excess(1.0 / mean_excess_ns);
@@ -106,6 +109,17 @@ INSTANTIATE_TEST_SUITE_P(Cameras, ClockMapperAccuracy,
                          ::testing::Values(Case{100.0, 30.0, 150.0}, Case{-100.0, 30.0, 150.0},
                                            Case{100.0, 30.0, 450.0}, Case{-100.0, 100.0, 450.0},
                                            Case{0.0, 60.0, 50.0}, Case{-100.0, 30.0, 50.0}));
+
+TEST(ClockMapper, FollowsADriftThatChanges) {
+  // 100 → 106 ppm over 60 s, far faster than a camera warming up.
+  SimCamera cam;
+  cam.drift_change_ppm_per_s = 0.1;
+  ClockMapper mapper = mapperFor(cam);
+  const Errors errors = run(cam, mapper, 60 * 30, 20 * 30);
+  EXPECT_LT(errors.max_abs_ns, 20'000.0);
+  // The window (32 s) averages the drift over its span, centred 16 s back.
+  EXPECT_NEAR(mapper.driftPpm(), 100.0 + 0.1 * (60.0 - 16.0), 1.0);
+}
 
 TEST(ClockMapper, ReadyOnlyAfterMinSegmentsAndIdentityBeforeAnyPair) {
   SimCamera cam;
