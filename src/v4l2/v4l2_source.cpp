@@ -86,6 +86,8 @@ class V4l2Stream final : public CameraStream {
   GrabStatus grab(CameraFrame& frame, TimeNs timeout_ns) noexcept override {
     std::lock_guard lock(mutex_);
     if (fd_ < 0) return GrabStatus::kDeviceLost;
+    // Without a queued buffer the driver has nowhere to put a frame; it would wait forever.
+    if (buffers_queued_ == 0) return lose();
     const TimeNs deadline = clockNs(CLOCK_MONOTONIC) + std::max<TimeNs>(timeout_ns, 0);
     while (!stop_requested_) {
       const TimeNs wait_ns = std::clamp<TimeNs>(deadline - clockNs(CLOCK_MONOTONIC), 0, kPollSliceNs);
@@ -98,7 +100,9 @@ class V4l2Stream final : public CameraStream {
         buffer.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
         buffer.memory = V4L2_MEMORY_MMAP;
         if (retryIoctl(*io_, fd_, VIDIOC_DQBUF, &buffer) == 0) {
+          --buffers_queued_;
           if (deliver(buffer, frame)) return GrabStatus::kFrame;
+          if (buffers_queued_ == 0) return lose();
         } else if (errno == EIO) {
           // The driver lost this buffer's contents; the stream goes on.
           incomplete_.fetch_add(1, std::memory_order_relaxed);
@@ -217,11 +221,12 @@ class V4l2Stream final : public CameraStream {
     height_px_ = static_cast<int>(format.fmt.pix.height);
     const std::size_t packed_line =
         static_cast<std::size_t>(width_px_) * static_cast<std::size_t>(v4l2::bytesPerPixel(pixel_format_));
-    bytes_per_line_ = std::max<std::size_t>(format.fmt.pix.bytesperline, packed_line);
-    frame_bytes_ = bytes_per_line_ * static_cast<std::size_t>(height_px_);
     if (width_px_ <= 0 || height_px_ <= 0) {
       refuse("width_px", std::to_string(width_px_), "reports an empty frame");
     }
+    bytes_per_line_ = std::max<std::size_t>(format.fmt.pix.bytesperline, packed_line);
+    // The last line needs no padding, so a frame is complete with this many bytes.
+    frame_bytes_ = bytes_per_line_ * static_cast<std::size_t>(height_px_ - 1) + packed_line;
   }
 
   void setUpExposure() {
@@ -229,7 +234,7 @@ class V4l2Stream final : public CameraStream {
       // UVC cameras take an absolute exposure only in manual mode; others have no such control.
       v4l2_control manual{V4L2_CID_EXPOSURE_AUTO, V4L2_EXPOSURE_MANUAL};
       retryIoctl(*io_, fd_, VIDIOC_S_CTRL, &manual);
-      v4l2_control exposure{V4L2_CID_EXPOSURE_ABSOLUTE, (options_.exposure_us + 50) / 100};
+      v4l2_control exposure{V4L2_CID_EXPOSURE_ABSOLUTE, std::max(1, (options_.exposure_us + 50) / 100)};
       if (retryIoctl(*io_, fd_, VIDIOC_S_CTRL, &exposure) != 0) {
         refuse("exposure_us", std::to_string(options_.exposure_us),
                std::string("V4L2_CID_EXPOSURE_ABSOLUTE refused: ") + std::strerror(errno));
@@ -286,7 +291,9 @@ class V4l2Stream final : public CameraStream {
     int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     if (retryIoctl(*io_, fd_, VIDIOC_STREAMON, &type) != 0) refuseDevice("VIDIOC_STREAMON");
     streaming_ = true;
+    buffers_queued_ = static_cast<int>(buffers_.size());
     have_sequence_ = false;
+    pending_dropped_ = 0;
   }
 
   // Fills `frame` from a dequeued buffer and gives the buffer back; false for a damaged one.
@@ -345,8 +352,9 @@ class V4l2Stream final : public CameraStream {
     buffer.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     buffer.memory = V4L2_MEMORY_MMAP;
     buffer.index = index;
-    // A failure shows up at the next poll (POLLERR once no buffer is queued, ENODEV if gone).
-    retryIoctl(*io_, fd_, VIDIOC_QBUF, &buffer);
+    // A buffer the driver does not take back is lost to the stream; an unplug shows up at the
+    // next poll.
+    if (retryIoctl(*io_, fd_, VIDIOC_QBUF, &buffer) == 0) ++buffers_queued_;
   }
 
   GrabStatus lose() noexcept {
@@ -389,6 +397,7 @@ class V4l2Stream final : public CameraStream {
   bool buffers_requested_ = false;
   bool streaming_ = false;
   std::vector<MappedBuffer> buffers_;
+  int buffers_queued_ = 0;
 
   std::uint32_t pixel_format_ = 0;
   int width_px_ = 0;

@@ -536,6 +536,7 @@ int V4l2DeviceModel::dequeue(Device& device, v4l2_buffer& buffer, bool blocking,
   if (gap != device.config.sequence_gaps.end()) device.next_sequence += gap->second;
   const std::uint32_t sequence = device.next_sequence++;
   const std::int64_t end_ns = device.nextDueNs();
+  const bool damaged = device.config.damaged_frames.count(device.stream_frames) != 0;
   ++device.stream_frames;
   renderFrame(sequence, device.pix.pixelformat, static_cast<int>(device.pix.width),
               static_cast<int>(device.pix.height), device.pix.bytesperline,
@@ -547,7 +548,9 @@ int V4l2DeviceModel::dequeue(Device& device, v4l2_buffer& buffer, bool blocking,
       device.config.timestamp_source == V4L2_BUF_FLAG_TSTAMP_SRC_SOE ? end_ns - device.interval_ns
                                                                       : end_ns;
   if (!device.config.monotonic_timestamps) stamp_ns += device.config.raw_clock_offset_ns;
+  if (damaged) device.bytes_used[index] = device.pix.sizeimage / 2;
   device.describe(index, buffer);
+  if (damaged) buffer.flags |= V4L2_BUF_FLAG_ERROR;
   buffer.sequence = sequence;
   buffer.timestamp.tv_sec = stamp_ns / 1'000'000'000;
   buffer.timestamp.tv_usec = (stamp_ns % 1'000'000'000) / 1000;

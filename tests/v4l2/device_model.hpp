@@ -11,6 +11,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -41,6 +42,8 @@ struct DeviceModelConfig {
   /// Before the frame with this delivery index, the sequence skips that many numbers (frames
   /// the "hardware" lost).
   std::map<std::int64_t, std::uint32_t> sequence_gaps;
+  /// Delivery indices whose buffers come back with V4L2_BUF_FLAG_ERROR and half the bytes.
+  std::set<std::int64_t> damaged_frames;
   /// V4L2_CID_EXPOSURE_ABSOLUTE, 100 µs units; without it the control does not exist.
   bool has_exposure_control = true;
   std::int32_t exposure_100us = 40;

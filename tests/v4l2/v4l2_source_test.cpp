@@ -238,6 +238,30 @@ TEST(V4l2Drops, SequenceGapsCountExactly) {
   EXPECT_EQ(camera.stats().frames, 10);
 }
 
+TEST(V4l2Drops, DamagedBuffersAreIncompleteNotDropped) {
+  DeviceModelConfig config;
+  config.damaged_frames = {2, 3, 6};
+  config.sequence_gaps = {{3, 4}};  // lost frames right before a damaged one still count
+  Rig rig(config);
+  rig.source->start();
+  CameraStream& camera = rig.source->camera(0);
+  CameraFrame frame;
+  // Delivered sequences 0 1 [2] [7] 8 9 [10] 11 12: brackets mark the damaged ones.
+  const std::int64_t expected_sequences[] = {0, 1, 8, 9, 11, 12};
+  const std::int64_t expected_dropped[] = {0, 0, 4, 0, 0, 0};
+  for (int k = 0; k < 6; ++k) {
+    ASSERT_EQ(camera.grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
+    EXPECT_EQ(frame.sequence, expected_sequences[k]) << "frame " << k;
+    EXPECT_EQ(frame.dropped_before, expected_dropped[k]) << "frame " << k;
+    EXPECT_EQ(frame.image.pixels,
+              test::expectedGrey(static_cast<std::uint32_t>(expected_sequences[k]), 64, 48).pixels);
+  }
+  const CameraStats stats = camera.stats();
+  EXPECT_EQ(stats.frames, 6);
+  EXPECT_EQ(stats.incomplete, 3);
+  EXPECT_EQ(stats.dropped, 4);
+}
+
 TEST(V4l2Unplug, PollErrorMidStreamIsDeviceLost) {
   Rig rig(DeviceModelConfig{});
   rig.source->start();
