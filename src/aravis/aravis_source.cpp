@@ -29,17 +29,11 @@ TimeNs wallMinusMonotonicNs() noexcept {
   return clockNs(CLOCK_REALTIME) - clockNs(CLOCK_MONOTONIC);
 }
 
-/// The one place a frame gets its time on the run's clock. Aravis stamps a buffer with the host's
-/// CLOCK_REALTIME when it receives the frame; the exposure ended shortly before, so its middle is
-/// half an exposure earlier. The capture layer's ClockMapper (device clock → host clock, offset
-/// and drift) is meant to replace this body.
-TimeNs midExposureHostNs(std::uint64_t system_timestamp_ns, TimeNs arrival_t_ns,
-                         TimeNs exposure_ns) noexcept {
-  const TimeNs received_ns = system_timestamp_ns == 0
-                                 ? arrival_t_ns
-                                 : static_cast<TimeNs>(system_timestamp_ns) -
-                                       wallMinusMonotonicNs();
-  return std::min(received_ns, arrival_t_ns) - exposure_ns / 2;
+/// When Aravis received the frame (it stamps buffers with CLOCK_REALTIME), on CLOCK_MONOTONIC.
+TimeNs receivedHostNs(std::uint64_t system_timestamp_ns, TimeNs arrival_t_ns) noexcept {
+  if (system_timestamp_ns == 0) return arrival_t_ns;
+  return std::min(static_cast<TimeNs>(system_timestamp_ns) - wallMinusMonotonicNs(),
+                  arrival_t_ns);
 }
 
 /// Owns the GError of one Aravis call.
@@ -148,6 +142,7 @@ Violations AravisOptions::validate() const {
   if (trigger) checks.inRange("trigger.line", trigger->line, 0, 99);
   checks.inRange("buffer_count", buffer_count, 2, 1024);
   if (packet_size_bytes) checks.inRange("packet_size_bytes", *packet_size_bytes, 576, 16384);
+  for (const Violation& v : clock.validate()) checks.require(false, "clock." + v.key, v.value, v.rule);
   return checks.take();
 }
 
@@ -198,6 +193,7 @@ class AravisCameraStream final : public CameraStream {
   void readSettings(const AravisDeviceInfo& device, const AravisOptions& options);
   void createStream(int buffer_count);
   void updatePacketStats() noexcept;
+  TimeNs midExposureHostNs(std::int64_t device_t_ns, TimeNs received_ns) noexcept;
   static void onControlLost(ArvDevice* device, gpointer self);
 
   const CameraIndex index_;
@@ -218,6 +214,8 @@ class AravisCameraStream final : public CameraStream {
   int bits_per_pixel_ = 8;
   TimeNs exposure_ns_ = 0;
   BlockIdTracker ids_;
+  ClockMapper clock_;
+  ClockMapperOptions clock_options_;
   std::int64_t lost_since_frame_ = 0;
   static constexpr guint kNoInfo = std::numeric_limits<guint>::max();
   guint missing_packets_info_ = kNoInfo;
@@ -394,6 +392,7 @@ void AravisCameraStream::open(const AravisDeviceInfo& device, const AravisOption
     if (error) refuse("AcquisitionMode", "Continuous", "camera refuses it: " + error.message());
     readSettings(device, options);
     exposure_ns_ = static_cast<TimeNs>(std::llround(settings_.exposure_us * 1000.0));
+    clock_options_ = options.clock;
     createStream(options.buffer_count);
   } catch (...) {
     close();
@@ -411,6 +410,7 @@ void AravisCameraStream::onControlLost(ArvDevice*, gpointer self) {
 
 void AravisCameraStream::startAcquisition() {
   ids_ = {};
+  clock_ = ClockMapper(clock_options_);
   lost_since_frame_ = 0;
   frames_ = dropped_ = incomplete_ = missing_packets_ = resent_packets_ = 0;
   lost_ = false;
@@ -504,8 +504,8 @@ GrabStatus AravisCameraStream::grab(CameraFrame& frame, TimeNs timeout_ns) noexc
     const guint64 device_ns = arv_buffer_get_timestamp(buffer);
     frame.device_t_ns = device_ns == 0 ? kNoDeviceTime : static_cast<std::int64_t>(device_ns);
     frame.arrival_t_ns = arrival_t_ns;
-    frame.t_ns = midExposureHostNs(arv_buffer_get_system_timestamp(buffer), arrival_t_ns,
-                                   exposure_ns_);
+    frame.t_ns = midExposureHostNs(
+        frame.device_t_ns, receivedHostNs(arv_buffer_get_system_timestamp(buffer), arrival_t_ns));
     frame.dropped_before = lost_since_frame_ + step.dropped_before;
     lost_since_frame_ = 0;
     arv_stream_push_buffer(stream_, buffer);
@@ -513,6 +513,18 @@ GrabStatus AravisCameraStream::grab(CameraFrame& frame, TimeNs timeout_ns) noexc
     updatePacketStats();
     return GrabStatus::kFrame;
   }
+}
+
+/// The one place a frame gets its time on the run's clock. The ClockMapper follows the lower
+/// envelope of (device time, reception) pairs, which takes the transport jitter out; the
+/// envelope less min_latency_ns is the end of the exposure, half an exposure after its middle.
+/// Without a device timestamp the frame's own reception has to do.
+TimeNs AravisCameraStream::midExposureHostNs(std::int64_t device_t_ns,
+                                             TimeNs received_ns) noexcept {
+  if (device_t_ns == kNoDeviceTime) return received_ns - exposure_ns_ / 2;
+  clock_.observe(device_t_ns, received_ns);
+  // A fit a little above this very reception cannot be right: the frame was here by then.
+  return std::min(clock_.toHost(device_t_ns), received_ns) - exposure_ns_ / 2;
 }
 
 CameraStats AravisCameraStream::stats() const noexcept {

@@ -250,6 +250,12 @@ TEST_F(FakeCameraTest, FramesOfBothCamerasCarryTheTestPatternInOrder) {
       EXPECT_NE(frame.device_t_ns, kNoDeviceTime);
       EXPECT_LE(frame.t_ns, frame.arrival_t_ns);
       EXPECT_LT(frame.arrival_t_ns - frame.t_ns, 1'000'000'000) << "a clock mixed up";
+      // The fake camera stamps frames with the host's CLOCK_REALTIME when it renders them, so
+      // the mapped end of exposure is that stamp on CLOCK_MONOTONIC plus the transfer.
+      const TimeNs exposure_ns = 10'000'000;  // the fake's default 10 ms
+      const TimeNs rendered_ns = frame.device_t_ns - source->wallOffsetNs();
+      EXPECT_NEAR(static_cast<double>(frame.t_ns + exposure_ns / 2),
+                  static_cast<double>(rendered_ns), 20e6);
       if (n > 0) {
         const CameraFrame& before = previous[static_cast<std::size_t>(i)];
         EXPECT_EQ(frame.sequence, before.sequence + 1);

@@ -10,6 +10,7 @@
 #include <string_view>
 #include <vector>
 
+#include "fingertrack/capture/clock_mapper.hpp"
 #include "fingertrack/capture/frame_source.hpp"
 #include "fingertrack/core/validation.hpp"
 
@@ -47,6 +48,9 @@ struct AravisOptions {
   int buffer_count = 16;
   /// GigE Vision GevSCPSPacketSize in bytes (jumbo frames: 8000 and more); unset = camera's.
   std::optional<int> packet_size_bytes;
+  /// Maps each camera's timestamps to host time (docs/aravis.md, "Timestamps"). min_latency_ns
+  /// is the floor from the end of exposure to the frame's arrival (readout and transfer).
+  ClockMapperOptions clock;
 
   Violations validate() const;
 };
