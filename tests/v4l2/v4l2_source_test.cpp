@@ -50,6 +50,31 @@ void expectReleased(const V4l2DeviceModel& model) {
   EXPECT_EQ(model.openFds(), 0) << "device left open";
 }
 
+// start() refuses the device with InputError(spec, key, value, rule naming `rule_mentions`) and
+// leaves nothing open or mapped.
+void expectStartRefused(const DeviceModelConfig& config, const V4l2Options& options,
+                        const std::string& key, const std::string& value,
+                        const std::string& rule_mentions) {
+  Rig rig(config, options);
+  const InputError error = startError(*rig.source);
+  EXPECT_EQ(error.file(), std::string("v4l2:") + kDevice);
+  EXPECT_EQ(error.key(), key);
+  EXPECT_EQ(error.value(), value);
+  EXPECT_NE(error.rule().find(rule_mentions), std::string::npos) << error.what();
+  expectReleased(*rig.model);
+}
+
+// The next frame of `camera` is the model's pattern number `sequence` at that size.
+void expectPatternFrame(FrameSource& source, CameraIndex camera, std::uint32_t sequence,
+                        int width_px, int height_px) {
+  CameraFrame frame;
+  ASSERT_EQ(source.camera(camera).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
+  EXPECT_EQ(frame.camera, camera);
+  EXPECT_EQ(frame.image.width_px, width_px);
+  EXPECT_EQ(frame.image.height_px, height_px);
+  EXPECT_EQ(frame.image.pixels, test::expectedGrey(sequence, width_px, height_px).pixels);
+}
+
 struct FormatCase {
   std::uint32_t fourcc;
   const char* name;
@@ -116,9 +141,7 @@ TEST(V4l2Negotiation, KeepsTheDriversReadableFormatAndSize) {
   Rig rig(config);
   rig.source->start();
   EXPECT_EQ(rig.model->format(kDevice).pixelformat, V4L2_PIX_FMT_YUYV);
-  CameraFrame frame;
-  ASSERT_EQ(rig.source->camera(0).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
-  EXPECT_EQ(frame.image.pixels, test::expectedGrey(0, 160, 120).pixels);
+  expectPatternFrame(*rig.source, 0, 0, 160, 120);
 }
 
 TEST(V4l2Negotiation, PrefersY16OverYuyvWhenTheDriversFormatIsUnreadable) {
@@ -128,9 +151,7 @@ TEST(V4l2Negotiation, PrefersY16OverYuyvWhenTheDriversFormatIsUnreadable) {
   Rig rig(config);
   rig.source->start();
   EXPECT_EQ(rig.model->format(kDevice).pixelformat, V4L2_PIX_FMT_Y16);
-  CameraFrame frame;
-  ASSERT_EQ(rig.source->camera(0).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
-  EXPECT_EQ(frame.image.pixels, test::expectedGrey(0, 64, 48).pixels);
+  expectPatternFrame(*rig.source, 0, 0, 64, 48);
 }
 
 TEST(V4l2Negotiation, HonoursARequestedSize) {
@@ -141,23 +162,14 @@ TEST(V4l2Negotiation, HonoursARequestedSize) {
   rig.source->start();
   EXPECT_EQ(rig.model->format(kDevice).width, 320u);
   EXPECT_EQ(rig.model->format(kDevice).height, 240u);
-  CameraFrame frame;
-  ASSERT_EQ(rig.source->camera(0).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
-  EXPECT_EQ(frame.image.width_px, 320);
-  EXPECT_EQ(frame.image.pixels, test::expectedGrey(0, 320, 240).pixels);
+  expectPatternFrame(*rig.source, 0, 0, 320, 240);
 }
 
 TEST(V4l2Negotiation, RefusesASizeTheDriverChanges) {
   V4l2Options options;
   options.width_px = 100;
   options.height_px = 48;
-  Rig rig(DeviceModelConfig{}, options);
-  const InputError error = startError(*rig.source);
-  EXPECT_EQ(error.file(), std::string("v4l2:") + kDevice);
-  EXPECT_EQ(error.key(), "width_px");
-  EXPECT_EQ(error.value(), "100");
-  EXPECT_NE(error.rule().find("64x48"), std::string::npos) << error.what();
-  expectReleased(*rig.model);
+  expectStartRefused(DeviceModelConfig{}, options, "width_px", "100", "offers 64x48");
 }
 
 TEST(V4l2Negotiation, RefusesAFormatTheDriverDoesNotOffer) {
@@ -166,23 +178,14 @@ TEST(V4l2Negotiation, RefusesAFormatTheDriverDoesNotOffer) {
   config.formats = {V4L2_PIX_FMT_YUYV};
   V4l2Options options;
   options.pixel_format = "GREY";
-  Rig rig(config, options);
-  const InputError error = startError(*rig.source);
-  EXPECT_EQ(error.key(), "pixel_format");
-  EXPECT_EQ(error.value(), "GREY");
-  EXPECT_NE(error.rule().find("YUYV"), std::string::npos) << error.what();
-  expectReleased(*rig.model);
+  expectStartRefused(config, options, "pixel_format", "GREY", "answered YUYV");
 }
 
 TEST(V4l2Negotiation, RefusesADeviceWithNoReadableFormat) {
   DeviceModelConfig config;
   config.pixel_format = V4L2_PIX_FMT_MJPEG;
   config.formats = {V4L2_PIX_FMT_MJPEG};
-  Rig rig(config);
-  const InputError error = startError(*rig.source);
-  EXPECT_EQ(error.key(), "pixel_format");
-  EXPECT_EQ(error.value(), "MJPG");
-  expectReleased(*rig.model);
+  expectStartRefused(config, {}, "pixel_format", "MJPG", "offers MJPG");
 }
 
 TEST(V4l2Negotiation, RefusesAnUnknownFormatNameBeforeOpening) {
@@ -389,11 +392,7 @@ TEST(V4l2Timestamps, AnExposureTheDriverCannotSetIsRefused) {
   config.has_exposure_control = false;
   V4l2Options options;
   options.exposure_us = 2000;
-  Rig rig(config, options);
-  const InputError error = startError(*rig.source);
-  EXPECT_EQ(error.key(), "exposure_us");
-  EXPECT_EQ(error.value(), "2000");
-  expectReleased(*rig.model);
+  expectStartRefused(config, options, "exposure_us", "2000", "EXPOSURE_ABSOLUTE");
 }
 
 TEST(V4l2Timestamps, RawDeviceClockIsKeptAsDeviceTimeAndArrivalIsUsed) {
@@ -428,12 +427,7 @@ TEST(V4l2Source, TwoDevicesAreTwoCamerasInOrder) {
   const TimeNs offset = static_cast<TimeNs>(wall.tv_sec) * 1'000'000'000 + wall.tv_nsec - monotonicNs();
   source->start();
   EXPECT_NEAR(static_cast<double>(source->wallOffsetNs()), static_cast<double>(offset), 1e9);
-  for (CameraIndex camera = 0; camera < 2; ++camera) {
-    CameraFrame frame;
-    ASSERT_EQ(source->camera(camera).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
-    EXPECT_EQ(frame.camera, camera);
-    EXPECT_EQ(frame.image.pixels, test::expectedGrey(0, 64, 48).pixels);
-  }
+  for (CameraIndex camera = 0; camera < 2; ++camera) expectPatternFrame(*source, camera, 0, 64, 48);
   source->stop();
   expectReleased(*model);
 }
