@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <linux/videodev2.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -22,7 +23,8 @@ std::string readFile(const std::filesystem::path& path) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
-std::filesystem::path scratch(const std::string& name) {
+std::filesystem::path scratch(std::string name) {
+  std::replace(name.begin(), name.end(), '/', '_');
   const char* tmp = std::getenv("TMPDIR");
   const std::filesystem::path dir = std::filesystem::path(tmp != nullptr ? tmp : "/tmp") /
                                     ("v4l2_ctl_test_" + name);
@@ -57,14 +59,14 @@ struct StreamCase {
   int height_px;
   std::uint32_t line_padding_bytes;
   const char* gap;  // FTMODEL_GAP or ""
+  int unplug_after = -1;  // FTMODEL_UNPLUG_AFTER: v4l2-ctl gets ENODEV after that many frames
 };
 
 class V4l2CtlStreams : public ::testing::TestWithParam<StreamCase> {};
 
 TEST_P(V4l2CtlStreams, FileHoldsExactlyTheModelsFrames) {
   const StreamCase& c = GetParam();
-  const auto dir = scratch(std::string(c.format) + std::to_string(c.line_padding_bytes) +
-                           (c.gap[0] != '\0' ? "gap" : ""));
+  const auto dir = scratch(::testing::UnitTest::GetInstance()->current_test_info()->name());
   const std::filesystem::path out = dir / "stream.raw";
   constexpr int kFrames = 9;
   std::string environment = std::string("FTMODEL_FORMAT=") + c.format +
@@ -72,6 +74,7 @@ TEST_P(V4l2CtlStreams, FileHoldsExactlyTheModelsFrames) {
                             " FTMODEL_HEIGHT=" + std::to_string(c.height_px) +
                             " FTMODEL_LINE_PADDING=" + std::to_string(c.line_padding_bytes);
   if (c.gap[0] != '\0') environment += std::string(" FTMODEL_GAP=") + c.gap;
+  if (c.unplug_after >= 0) environment += " FTMODEL_UNPLUG_AFTER=" + std::to_string(c.unplug_after);
   const CtlRun run = runV4l2Ctl(dir, environment,
                              "--verbose --stream-mmap=4 --stream-count=" + std::to_string(kFrames) +
                                  " --stream-to=" + out.string());
@@ -90,15 +93,18 @@ TEST_P(V4l2CtlStreams, FileHoldsExactlyTheModelsFrames) {
   if (c.gap[0] != '\0') {  // "3:2": the fourth frame onwards two numbers later
     for (std::uint32_t k = 3; k < kFrames; ++k) expected_sequences[k] += 2;
   }
+  // Unplugged, the stream ends early: the frames before it are all there, nothing else.
+  if (c.unplug_after >= 0) expected_sequences.resize(static_cast<std::size_t>(c.unplug_after));
+  const std::size_t frame_count = expected_sequences.size();
   ASSERT_EQ(sequences, expected_sequences) << run.output;
 
   const std::size_t bytes_per_line =
       static_cast<std::size_t>(c.width_px * test::modelBytesPerPixel(c.fourcc)) +
       c.line_padding_bytes;
   const std::size_t frame_bytes = bytes_per_line * static_cast<std::size_t>(c.height_px);
-  std::string expected(frame_bytes * kFrames, '\0');
-  for (int k = 0; k < kFrames; ++k) {
-    test::renderFrame(expected_sequences[static_cast<std::size_t>(k)], c.fourcc, c.width_px,
+  std::string expected(frame_bytes * frame_count, '\0');
+  for (std::size_t k = 0; k < frame_count; ++k) {
+    test::renderFrame(expected_sequences[k], c.fourcc, c.width_px,
                       c.height_px, bytes_per_line,
                       reinterpret_cast<std::uint8_t*>(expected.data()) + frame_bytes * k);
   }
@@ -115,12 +121,14 @@ INSTANTIATE_TEST_SUITE_P(
                       StreamCase{"Y16", V4L2_PIX_FMT_Y16, 80, 60, 0, ""},
                       StreamCase{"YUYV", V4L2_PIX_FMT_YUYV, 64, 48, 0, ""},
                       StreamCase{"YUYV", V4L2_PIX_FMT_YUYV, 64, 48, 8, ""},
-                      StreamCase{"GREY", V4L2_PIX_FMT_GREY, 64, 48, 0, "3:2"}),
+                      StreamCase{"GREY", V4L2_PIX_FMT_GREY, 64, 48, 0, "3:2"},
+                      StreamCase{"GREY", V4L2_PIX_FMT_GREY, 64, 48, 0, "", 3}),
     [](const ::testing::TestParamInfo<StreamCase>& param_info) {
       const StreamCase& c = param_info.param;
       return std::string(c.format) + "_" + std::to_string(c.width_px) + "x" +
              std::to_string(c.height_px) + "_padding" + std::to_string(c.line_padding_bytes) +
-             (c.gap[0] != '\0' ? "_gap" : "");
+             (c.gap[0] != '\0' ? "_gap" : "") +
+             (c.unplug_after >= 0 ? "_unplug" + std::to_string(c.unplug_after) : "");
     });
 
 TEST(V4l2Ctl, ListsTheModelsFormatsAndSize) {
