@@ -304,6 +304,7 @@ TEST_F(FakeCameraTest, SequenceStaysMonotonicAcrossTheBlockIdWrap) {
     last_phase = phase;
   }
   EXPECT_GT(last, 65536) << "the run did not cross the 16-bit wrap; first id " << first;
+  RecordProperty("dropped", static_cast<int>(dropped));
   EXPECT_EQ(source->camera(0).stats().dropped, dropped);
   EXPECT_EQ(source->camera(0).stats().frames, 1001);
 }
