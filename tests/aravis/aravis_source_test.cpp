@@ -52,8 +52,13 @@ const bool kReexecuted = [] {
     std::fprintf(stderr, "aravis_camera_test: cannot read its own command line\n");
     std::_Exit(1);
   }
+  // Listing the tests (gtest_discover_tests at build time) needs no namespace.
+  for (const std::string& a : args)
+    if (a == "--gtest_list_tests") return false;
   args[0] = std::string(exe.data(), static_cast<std::size_t>(n));
-  std::vector<char*> argv = {const_cast<char*>("unshare"), const_cast<char*>("-n"),
+  // Root gets a plain network namespace; anyone else one inside a user namespace, as root there.
+  std::vector<char*> argv = {const_cast<char*>("unshare"),
+                             const_cast<char*>(geteuid() == 0 ? "-n" : "-rn"),
                              const_cast<char*>("--")};
   for (std::string& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
