@@ -9,6 +9,7 @@ target_link_libraries(ft_v4l2_model PRIVATE ft_warnings)
 add_library(ftmodel_preload SHARED ftmodel_preload.cpp device_model.cpp)
 target_include_directories(ftmodel_preload PRIVATE ${PROJECT_SOURCE_DIR}/include)
 target_compile_options(ftmodel_preload PRIVATE -fno-sanitize=all)
+target_link_options(ftmodel_preload PRIVATE -fno-sanitize=all)
 target_link_libraries(ftmodel_preload PRIVATE ft_warnings ${CMAKE_DL_LIBS})
 
 find_program(V4L2_CTL v4l2-ctl REQUIRED)
