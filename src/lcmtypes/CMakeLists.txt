@@ -40,9 +40,12 @@ add_custom_command(
           --python --ppath ${FT_LCM_PYTHON_DIR}
           --java --jpath ${gen_java}
           ${ft_lcm_sources}
+  COMMAND ${CMAKE_COMMAND} -DDIR=${FT_LCM_PYTHON_DIR}/fingertrack
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/fix_python3.cmake
   COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/python/pose_extrapolation.py
           ${FT_LCM_PYTHON_DIR}/fingertrack/pose_extrapolation.py
   DEPENDS ${ft_lcm_sources} ${CMAKE_CURRENT_SOURCE_DIR}/python/pose_extrapolation.py
+          ${CMAKE_CURRENT_SOURCE_DIR}/fix_python3.cmake
   COMMENT "lcm-gen: fingertrack LCM types (C++, C, Python, Java)"
   VERBATIM)
 add_custom_target(ft_lcmtypes_generate ALL
