@@ -1,6 +1,7 @@
 #include "fingertrack/filter/ekf_update.hpp"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -68,57 +69,91 @@ UpdateOutcome josephUpdate(StateMatrix& P, const MeasurementJacobian& H,
 
 namespace {
 
-// Rows is the group's row count, or Eigen::Dynamic (bounded by kMaxMeasurementRows): the full
-// four-marker group gets fixed-size products, every other size the bounded dynamic ones.
-template <int Rows>
-UpdateOutcome observedJosephUpdate(StateMatrix& P, const ObservedGroup& group, double gate,
-                                   StateVector& correction) noexcept {
-  constexpr int kMaxRows = Rows == Eigen::Dynamic ? kMaxMeasurementRows : Rows;
-  using Jacobian = Eigen::Matrix<double, Rows, kObservedDim, 0, kMaxRows, kObservedDim>;
-  using Vector = Eigen::Matrix<double, Rows, 1, 0, kMaxRows, 1>;
-  using Covariance = Eigen::Matrix<double, Rows, Rows, 0, kMaxRows, kMaxRows>;
-  using RowsByState = Eigen::Matrix<double, Rows, kStateDim, 0, kMaxRows, kStateDim>;
-  using StateByRows = Eigen::Matrix<double, kStateDim, Rows, 0, kStateDim, kMaxRows>;
+using ObservedMatrix = Eigen::Matrix<double, kObservedDim, kObservedDim>;
+using ObservedColumns = Eigen::Matrix<double, kStateDim, kObservedDim>;
+using GroupJacobian = Eigen::Matrix<double, kMaxMeasurementRows, kObservedDim>;
+using GroupCovariance = Eigen::Matrix<double, kMaxMeasurementRows, kMaxMeasurementRows>;
+using GroupVector = Eigen::Matrix<double, kMaxMeasurementRows, 1>;
 
-  UpdateOutcome outcome;
-  const int rows = group.rows;
-  const Jacobian H = group.H.topRows(rows);
-  const Vector residual = group.residual.head(rows);
-
-  // The products are small enough that Eigen's coefficient-based kernels (lazyProduct) beat its
-  // blocked GEMM, which packs its operands first.
-  // H P = H_o P(observed, :), and S = H P Hᵀ + R = (H P)(:, observed) H_oᵀ + R.
-  const Eigen::Matrix<double, kObservedDim, kStateDim> P_observed_rows = P(kObservedStates, Eigen::all);
-  RowsByState HP(rows, kStateDim);
-  HP.noalias() = H.lazyProduct(P_observed_rows);
-  const Jacobian HP_observed = HP(Eigen::all, kObservedStates);
-  Covariance S(rows, rows);
-  S.noalias() = HP_observed.lazyProduct(H.transpose());
-  S.diagonal() += group.variance.head(rows);
-
-  const Eigen::LLT<Covariance> llt(S);
-  if (llt.info() != Eigen::Success) {
-    outcome.chi_square = std::numeric_limits<double>::infinity();
-    return outcome;
+// A = L Lᵀ in place, written into the lower triangle (the strict upper one is left as it was),
+// right-looking so that every inner loop runs down a column. False when A is not positive
+// definite, a NaN anywhere in the lower triangle included (it reaches a pivot).
+template <int N>
+bool choleskyInPlace(Eigen::Matrix<double, N, N>& A) noexcept {
+  for (int j = 0; j < N; ++j) {
+    const double pivot = A(j, j);
+    if (!(pivot > 0.0)) return false;
+    const double l = std::sqrt(pivot);
+    A(j, j) = l;
+    const double inverse = 1.0 / l;
+    for (int i = j + 1; i < N; ++i) A(i, j) *= inverse;
+    for (int c = j + 1; c < N; ++c) {
+      const double factor = A(c, j);
+      for (int i = c; i < N; ++i) A(i, c) -= A(i, j) * factor;
+    }
   }
-  const Vector whitened = llt.matrixL().solve(residual);
-  outcome.chi_square = whitened.squaredNorm();
-  if (!(outcome.chi_square <= gate)) return outcome;
+  return true;
+}
 
-  // Kᵀ = S⁻¹ H P (P and S symmetric).
-  const RowsByState K_transpose = llt.solve(HP);
-  correction.noalias() = K_transpose.transpose() * residual;
-  // (I − K H) P (I − K H)ᵀ + K R Kᵀ = A + (K R − A Hᵀ) Kᵀ with A = (I − K H) P = P − K (H P),
-  // and A Hᵀ = A(:, observed) H_oᵀ.
-  StateMatrix A = P;
-  A.noalias() -= K_transpose.transpose().lazyProduct(HP);
-  const Eigen::Matrix<double, kStateDim, kObservedDim> A_observed_cols = A(Eigen::all, kObservedStates);
-  StateByRows W = K_transpose.transpose() * group.variance.head(rows).asDiagonal();
-  W.noalias() -= A_observed_cols.lazyProduct(H.transpose());
-  A.noalias() += W.lazyProduct(K_transpose);
-  P = 0.5 * (A + A.transpose());
-  outcome.accepted = true;
-  return outcome;
+// Bᵀ ← (L⁻¹ B)ᵀ and then (L⁻ᵀ B)ᵀ for the lower Cholesky factor L, with B held transposed so
+// that each step is a fixed-size operation on a whole column of Bᵀ (one row of B).
+template <int N, int Cols>
+void solveLowerRight(const Eigen::Matrix<double, N, N>& L,
+                     Eigen::Matrix<double, Cols, N>& B_transposed) noexcept {
+  for (int k = 0; k < N; ++k) {
+    B_transposed.col(k) /= L(k, k);
+    for (int i = k + 1; i < N; ++i) B_transposed.col(i) -= L(i, k) * B_transposed.col(k);
+  }
+}
+
+template <int N, int Cols>
+void solveLowerTransposedRight(const Eigen::Matrix<double, N, N>& L,
+                               Eigen::Matrix<double, Cols, N>& B_transposed) noexcept {
+  for (int k = N - 1; k >= 0; --k) {
+    for (int i = k + 1; i < N; ++i) B_transposed.col(k) -= L(i, k) * B_transposed.col(i);
+    B_transposed.col(k) /= L(k, k);
+  }
+}
+
+// The lower triangle of P += A Bᵀ (A, B: 19×8), in fixed-size panels of kPanel columns from
+// column First on, each starting at its diagonal: 60 % of the dense product's work.
+template <int First>
+void addLowerProduct(const ObservedColumns& A, const ObservedColumns& B, StateMatrix& P) noexcept {
+  constexpr int kPanel = 4;
+  constexpr int kCols = std::min(kPanel, kStateDim - First);
+  constexpr int kRows = kStateDim - First;
+  P.template block<kRows, kCols>(First, First).noalias() +=
+      A.template middleRows<kRows>(First).lazyProduct(B.template middleRows<kCols>(First).transpose());
+  if constexpr (First + kCols < kStateDim) addLowerProduct<First + kCols>(A, B, P);
+}
+
+// Whether the Cholesky factorisation of P succeeds, from column First on (P holds the trailing
+// Schur complements as it goes), by panels of kPanel columns so that every size is known at
+// compile time: the panel's diagonal block by choleskyInPlace, the rows below it by a triangular
+// solve, then the trailing matrix minus their outer product.
+template <int First>
+bool choleskySucceeds(StateMatrix& P) noexcept {
+  constexpr int kPanel = 4;
+  constexpr int kCols = std::min(kPanel, kStateDim - First);
+  constexpr int kRest = kStateDim - First - kCols;
+  Eigen::Matrix<double, kCols, kCols> diagonal = P.template block<kCols, kCols>(First, First);
+  if (!choleskyInPlace(diagonal)) return false;
+  if constexpr (kRest > 0) {
+    // The factor's rows below the block: X = A L⁻ᵀ.
+    Eigen::Matrix<double, kRest, kCols> below = P.template block<kRest, kCols>(First + kCols, First);
+    solveLowerRight<kCols, kRest>(diagonal, below);
+    P.template block<kRest, kRest>(First + kCols, First + kCols).noalias() -=
+        below.lazyProduct(below.transpose());
+    return choleskySucceeds<First + kCols>(P);
+  }
+  return true;
+}
+
+// Copies the lower triangle onto the upper one: P is exactly symmetric afterwards.
+void mirrorLower(StateMatrix& P) noexcept {
+  for (int c = 1; c < kStateDim; ++c) {
+    for (int r = 0; r < c; ++r) P(r, c) = P(c, r);
+  }
 }
 
 }  // namespace
@@ -127,12 +162,55 @@ Eigen::Matrix<double, kObservedDim, kObservedDim> observedCovariance(const State
   return P(kObservedStates, kObservedStates);
 }
 
+bool positiveDefinite(const StateMatrix& P) noexcept {
+  StateMatrix factor = P;
+  return choleskySucceeds<0>(factor);
+}
+
 UpdateOutcome josephUpdate(StateMatrix& P, const ObservedGroup& group, double gate,
                            StateVector& correction) noexcept {
-  if (group.rows == kMaxMeasurementRows) {
-    return observedJosephUpdate<kMaxMeasurementRows>(P, group, gate, correction);
+  // Every group runs at the full kMaxMeasurementRows: the rows past group.rows are H = 0, r = 0,
+  // σ² = 1, which add a unit block to S that is uncoupled from the real rows and contributes
+  // exact zeros to χ², the gain and the covariance (one fixed-size code path, fully unrolled).
+  UpdateOutcome outcome;
+  const GroupJacobian& H = group.H;
+  const ObservedMatrix P_oo = P(kObservedStates, kObservedStates);
+
+  // S = H P Hᵀ + R = H_o P_oo H_oᵀ + R (H is zero outside the observed columns).
+  GroupCovariance L;
+  L.noalias() = H.lazyProduct(P_oo).lazyProduct(H.transpose());
+  L.diagonal() += group.variance;
+  if (!choleskyInPlace(L)) {
+    outcome.chi_square = std::numeric_limits<double>::infinity();
+    return outcome;
   }
-  return observedJosephUpdate<Eigen::Dynamic>(P, group, gate, correction);
+  Eigen::Matrix<double, 1, kMaxMeasurementRows> whitened = group.residual.transpose();
+  solveLowerRight(L, whitened);
+  outcome.chi_square = whitened.squaredNorm();
+  if (!(outcome.chi_square <= gate)) return outcome;
+
+  // With U = P(:, observed) and N = S⁻¹ H_o the gain is K = P Hᵀ S⁻¹ = U Nᵀ, and K H = U G with
+  // G = Nᵀ H_o (8×8) acting on the observed columns only. The Joseph form for this K,
+  //   (I − K H) P (I − K H)ᵀ + K R Kᵀ = P − U G Uᵀ − U Gᵀ Uᵀ + U G P_oo Gᵀ Uᵀ + U Nᵀ R N Uᵀ,
+  // is therefore P + U C Uᵀ with C = G P_oo Gᵀ − G − Gᵀ + Nᵀ R N, computed term by term for the K
+  // actually used, so it keeps the Joseph form's first-order insensitivity to errors in K.
+  Eigen::Matrix<double, kObservedDim, kMaxMeasurementRows> N_transposed = H.transpose();
+  solveLowerRight(L, N_transposed);
+  solveLowerTransposedRight(L, N_transposed);
+  const ObservedColumns U = P(Eigen::all, kObservedStates);
+  const Eigen::Matrix<double, kObservedDim, 1> observed_correction =
+      N_transposed.lazyProduct(group.residual);
+  correction.noalias() = U.lazyProduct(observed_correction);
+  const ObservedMatrix G = N_transposed.lazyProduct(H);
+  ObservedMatrix C = G.lazyProduct(P_oo).lazyProduct(G.transpose());
+  C -= G + G.transpose();
+  const Eigen::Matrix<double, kObservedDim, kMaxMeasurementRows> NR =
+      N_transposed * group.variance.asDiagonal();
+  C.noalias() += NR.lazyProduct(N_transposed.transpose());
+  addLowerProduct<0>(U.lazyProduct(C).eval(), U, P);
+  mirrorLower(P);
+  outcome.accepted = true;
+  return outcome;
 }
 
 double chiSquareQuantile(double probability, int dof) {

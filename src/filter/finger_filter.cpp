@@ -156,7 +156,7 @@ bool FingerFilter::predict(TimeNs t) noexcept {
     if (!noise) {
       NoiseCache& slot = noise_cache_[noise_cache_next_];
       noise_cache_next_ = (noise_cache_next_ + 1) % noise_cache_.size();
-      processNoise(options_.process, dt, slot.Q);
+      slot.Q = processNoiseBlocks(options_.process, dt);
       slot.dt = dt;
       noise = &slot;
     }
@@ -314,7 +314,7 @@ FilterOutput FingerFilter::output() const noexcept {
   out.beta_rate = x_.beta_rate;
   out.markers = markerPositions(glove_, out.pose);
   out.marker_visible = visible_;
-  const PointPrediction tip = predictTipPosition(glove_, x_);
+  const PointPrediction tip = predictTipPosition(out.pose, out.markers, out.tip.translation());
   const Eigen::Matrix<double, 3, kObservedDim> tip_H = tip.H(Eigen::all, kObservedStates);
   out.tip_position_covariance = tip_H * observedCovariance(P_) * tip_H.transpose();
   out.orientation_covariance = P_.block<3, 3>(I::kOrientation, I::kOrientation);
@@ -351,13 +351,11 @@ bool FingerFilter::applyCorrection(const StateVector& correction) noexcept {
 }
 
 bool FingerFilter::healthy() const noexcept {
-  if (!x_.allFinite() || !P_.allFinite() || !(P_.diagonal().array() > 0.0).all()) return false;
+  const auto diagonal = P_.diagonal().array();
+  if (!x_.allFinite() || !(diagonal > 0.0).all() || !diagonal.isFinite().all()) return false;
   return defer_factorization_check_ || positiveDefinite(P_);
 }
 
-bool FingerFilter::positiveDefinite(const StateMatrix& P) noexcept {
-  return Eigen::LLT<StateMatrix>(P).info() == Eigen::Success;
-}
 
 void FingerFilter::resetNumerical() noexcept {
   ++counters_.resets_numerical;

@@ -45,8 +45,14 @@ std::array<PointPrediction, kMarkerCount> predictMarkers(const GloveModel& glove
 }
 
 PointPrediction predictTipPosition(const GloveModel& glove, const FilterState& x) noexcept {
-  const Chain chain = chainOf(glove, x);
-  return pointOnChain(chain, tipPose(glove, chainPose(x)).translation(), true, true);
+  const ChainPose pose = chainPose(x);
+  return predictTipPosition(pose, markerPositions(glove, pose), tipPose(glove, pose).translation());
+}
+
+PointPrediction predictTipPosition(const ChainPose& pose, const MarkerSet& markers,
+                                   const Vec3& tip) noexcept {
+  const Mat3& rotation = pose.T_world_base.linear();
+  return pointOnChain(Chain{rotation, markers, rotation.col(2)}, tip, true, true);
 }
 
 std::optional<PixelPrediction> predictPixel(const Rig& rig, CameraIndex camera,

@@ -1,8 +1,10 @@
 // Every analytic Jacobian of the filter against central differences, with the orientation
 // perturbed as the filter defines it (R · Exp(δθ)).
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <functional>
+#include <limits>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -316,7 +318,7 @@ TEST(ProcessModel, BlockPropagationEqualsTheDenseProduct) {
       processNoise(options, dt, Q);
       const StateMatrix expected = F * P0 * F.transpose() + Q;
       StateMatrix P = P0;
-      propagateCovariance(processTransition(x, dt, joints), Q, P);
+      propagateCovariance(processTransition(x, dt, joints), processNoiseBlocks(options, dt), P);
       EXPECT_LT((P - expected).norm() / expected.norm(), 1e-13) << "dt " << dt;
       EXPECT_EQ(P, P.transpose());
     }
@@ -346,8 +348,9 @@ void addRandomRows(std::mt19937& rng, ObservedGroup& group, MeasurementJacobian&
 
 TEST(JosephUpdate, ObservedGroupMatchesTheDenseUpdate) {
   std::mt19937 rng(11);
-  // 12 rows take the fixed-size path, 5 the bounded dynamic one.
-  for (const int point_rows : {4 * 3, 3 + 2}) {
+  // 12 rows fill the group; the others leave padding rows (H = 0, r = 0, σ² = 1) that must
+  // change nothing.
+  for (const int point_rows : {4 * 3, 3 + 2, 2, 1}) {
     const StateMatrix P0 = randomCovariance(rng);
     ObservedGroup group;
     MeasurementJacobian H = MeasurementJacobian::Zero(point_rows, kStateDim);
@@ -355,9 +358,13 @@ TEST(JosephUpdate, ObservedGroupMatchesTheDenseUpdate) {
     MeasurementCovariance R = MeasurementCovariance::Zero(point_rows, point_rows);
     if (point_rows == 12) {
       for (int k = 0; k < 4; ++k) addRandomRows<3>(rng, group, H, r, R);
-    } else {
+    } else if (point_rows == 5) {
       addRandomRows<3>(rng, group, H, r, R);
       addRandomRows<2>(rng, group, H, r, R);
+    } else if (point_rows == 2) {
+      addRandomRows<2>(rng, group, H, r, R);
+    } else {
+      addRandomRows<1>(rng, group, H, r, R);
     }
     ASSERT_EQ(group.rows, point_rows);
 
@@ -377,6 +384,24 @@ TEST(JosephUpdate, ObservedGroupMatchesTheDenseUpdate) {
     EXPECT_FALSE(josephUpdate(untouched, group, 0.5 * outcome.chi_square, no_correction).accepted);
     EXPECT_EQ(untouched, P0);
     EXPECT_EQ(no_correction, StateVector::Zero());
+  }
+}
+
+TEST(JosephUpdate, PositiveDefiniteAgreesWithEigensAndRejectsNaN) {
+  std::mt19937 rng(12);
+  for (int trial = 0; trial < 20; ++trial) {
+    const StateMatrix P = randomCovariance(rng);
+    EXPECT_TRUE(positiveDefinite(P));
+    // Shift the spectrum so that the smallest eigenvalue lands just below or above zero.
+    const double smallest = Eigen::SelfAdjointEigenSolver<StateMatrix>(P).eigenvalues().minCoeff();
+    for (const double margin : {-1e-6, 1e-6}) {
+      const StateMatrix shifted = P - (smallest - margin) * StateMatrix::Identity();
+      EXPECT_EQ(positiveDefinite(shifted), margin > 0.0) << "trial " << trial << " margin " << margin;
+      EXPECT_EQ(positiveDefinite(shifted), Eigen::LLT<StateMatrix>(shifted).info() == Eigen::Success);
+    }
+    StateMatrix poisoned = P;
+    poisoned(17, 3) = poisoned(3, 17) = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_FALSE(positiveDefinite(poisoned));
   }
 }
 

@@ -49,13 +49,18 @@ inline constexpr std::array<int, kObservedDim> kObservedStates{
     StateIndex::kAlpha,           StateIndex::kBeta};
 
 /// A measurement group with uncorrelated rows, H stored by its kObservedStates columns only. The
-/// first `rows` rows are used; storage is fixed so that assembling a group never allocates.
+/// first `rows` rows are the measurements; the others stay H = 0, r = 0, σ² = 1, rows that change
+/// nothing, so that the update always runs at the fixed size. Storage is fixed so that assembling
+/// a group never allocates.
 struct ObservedGroup {
   int rows = 0;
-  Eigen::Matrix<double, kMaxMeasurementRows, kObservedDim> H;
-  Eigen::Matrix<double, kMaxMeasurementRows, 1> residual;
+  Eigen::Matrix<double, kMaxMeasurementRows, kObservedDim> H =
+      Eigen::Matrix<double, kMaxMeasurementRows, kObservedDim>::Zero();
+  Eigen::Matrix<double, kMaxMeasurementRows, 1> residual =
+      Eigen::Matrix<double, kMaxMeasurementRows, 1>::Zero();
   /// Diagonal of R.
-  Eigen::Matrix<double, kMaxMeasurementRows, 1> variance;
+  Eigen::Matrix<double, kMaxMeasurementRows, 1> variance =
+      Eigen::Matrix<double, kMaxMeasurementRows, 1>::Ones();
 
   /// Appends Rows rows with Jacobian H_full (zero outside kObservedStates), residual and σ².
   /// False (nothing added) when the capacity is exhausted.
@@ -75,9 +80,13 @@ struct ObservedGroup {
 Eigen::Matrix<double, kObservedDim, kObservedDim> observedCovariance(const StateMatrix& P) noexcept;
 
 /// josephUpdate for an ObservedGroup: the same gate, gain and Joseph form, equal up to rounding,
-/// computed on the observed columns only and with fixed-size matrices for a full 12-row group.
+/// computed as a rank-8 correction of P through its observed columns (docs/filter.md, "Update"),
+/// with fixed-size matrices only. P comes out exactly symmetric.
 UpdateOutcome josephUpdate(StateMatrix& P, const ObservedGroup& group, double gate,
                            StateVector& correction) noexcept;
+
+/// Whether a Cholesky factorisation of P succeeds (false for NaN entries too).
+bool positiveDefinite(const StateMatrix& P) noexcept;
 
 /// x with P(χ²_dof ≤ x) = probability (regularised lower incomplete gamma, inverted by
 /// bisection). For configuration time, not the tracking path. probability in (0, 1), dof ≥ 1.

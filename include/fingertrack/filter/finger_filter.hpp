@@ -204,9 +204,10 @@ class FingerFilter {
   bool applyCorrection(const StateVector& correction) noexcept;
   /// step() with the factorisation check of P deferred to its end.
   FilterOutput deferredStep(const FrameMeasurements& frame) noexcept;
-  /// Finite state and P with a positive diagonal; P positive definite unless deferred.
+  /// Finite state and a finite, positive diagonal of P; P positive definite unless deferred (the
+  /// deferred factorisation at the end of step() also catches a non-finite entry off the
+  /// diagonal: it reaches a pivot).
   bool healthy() const noexcept;
-  static bool positiveDefinite(const StateMatrix& P) noexcept;
   void resetNumerical() noexcept;
   void markAccepted() noexcept;
 
@@ -228,7 +229,7 @@ class FingerFilter {
   /// nanoseconds alternate between two dts at rates like 120 fps.
   struct NoiseCache {
     double dt = 0.0;
-    StateMatrix Q = StateMatrix::Zero();
+    ProcessNoise Q;
   };
   std::array<NoiseCache, 2> noise_cache_{};
   size_t noise_cache_next_ = 0;

@@ -27,6 +27,10 @@ std::array<PointPrediction, kMarkerCount> predictMarkers(const GloveModel& glove
 
 /// Fingertip hot spot position (tipPose() of the glove) with its Jacobian.
 PointPrediction predictTipPosition(const GloveModel& glove, const FilterState& x) noexcept;
+/// The same from the chain pose, its markerPositions() and its tip position, when the caller has
+/// them already (markerPositions() is the cost of this function).
+PointPrediction predictTipPosition(const ChainPose& pose, const MarkerSet& markers,
+                                   const Vec3& tip) noexcept;
 
 /// Pixel of a predicted world point in camera `camera` (Rig::project, chained with the point's
 /// Jacobian). nullopt when the point is behind the camera or the index is not in the rig.

@@ -53,13 +53,30 @@ struct ProcessTransition {
 ProcessTransition processTransition(const FilterState& x, double dt,
                                     JointModel joint_model) noexcept;
 
-/// P ← F P Fᵀ + Q, symmetrised, by blocks (equal to the dense product up to rounding). P must be
-/// symmetric.
-void propagateCovariance(const ProcessTransition& transition, const StateMatrix& Q,
-                         StateMatrix& P) noexcept;
+/// Q over dt as the coefficients of its blocks (docs/filter.md, "Process model"): each position,
+/// velocity, acceleration, orientation and angular-velocity coefficient is that block's value on
+/// every axis (Q is diagonal per block), the joint coefficients hold for α and β alike. With the
+/// random-walk joints only joint_joint is used. Q only depends on dt, so a filter keeps these
+/// twelve numbers per frame interval instead of a 19×19 matrix.
+struct ProcessNoise {
+  double position_position = 0.0, position_velocity = 0.0, position_acceleration = 0.0;
+  double velocity_velocity = 0.0, velocity_acceleration = 0.0, acceleration_acceleration = 0.0;
+  double orientation_orientation = 0.0, orientation_angular_velocity = 0.0;
+  double angular_velocity_angular_velocity = 0.0;
+  double joint_joint = 0.0, joint_rate = 0.0, rate_rate = 0.0;
+};
 
 /// Q over dt: the covariance the white noise accumulates (discretised exactly for the linear
 /// blocks, with the rotation block's small-angle coupling neglected; docs/filter.md).
+ProcessNoise processNoiseBlocks(const ProcessModelOptions& options, double dt) noexcept;
+/// P += Q.
+void addProcessNoise(const ProcessNoise& noise, StateMatrix& P) noexcept;
+/// The dense Q of processNoiseBlocks().
 void processNoise(const ProcessModelOptions& options, double dt, StateMatrix& Q) noexcept;
+
+/// P ← F P Fᵀ + Q in place, by blocks (equal to the dense product up to rounding); P must be
+/// symmetric and comes out exactly symmetric.
+void propagateCovariance(const ProcessTransition& transition, const ProcessNoise& noise,
+                         StateMatrix& P) noexcept;
 
 }  // namespace fingertrack
