@@ -5,6 +5,7 @@
 #include <sys/mman.h>
 
 #include <algorithm>
+#include <cmath>
 #include <atomic>
 #include <cerrno>
 #include <cstring>
@@ -69,6 +70,7 @@ class V4l2Stream final : public CameraStream {
       open();
       negotiateFormat();
       setUpExposure();
+      setUpFrameRate();
       mapBuffers();
       startStreaming();
     } catch (...) {
@@ -195,6 +197,7 @@ class V4l2Stream final : public CameraStream {
       format.fmt.pix.bytesperline = 0;
       format.fmt.pix.sizeimage = 0;
       if (retryIoctl(*io_, fd_, VIDIOC_S_FMT, &format) != 0) {
+        if (errno == EBUSY) refuseDevice("is streaming to another process (VIDIOC_S_FMT)");
         refuse("pixel_format", fourccName(wanted),
                std::string("VIDIOC_S_FMT failed: ") + std::strerror(errno));
       }
@@ -244,6 +247,27 @@ class V4l2Stream final : public CameraStream {
     half_exposure_ns_ = retryIoctl(*io_, fd_, VIDIOC_G_CTRL, &exposure) == 0 && exposure.value > 0
                             ? static_cast<TimeNs>(exposure.value) * 100'000 / 2
                             : 0;
+  }
+
+  void setUpFrameRate() {
+    if (options_.frame_rate_hz <= 0.0) return;
+    const std::string requested = formatValue(options_.frame_rate_hz);
+    v4l2_streamparm parm{};
+    parm.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+    // Time per frame as a fraction in µs, exact enough for any camera rate.
+    parm.parm.capture.timeperframe = {1'000'000, static_cast<std::uint32_t>(
+                                                     std::lround(options_.frame_rate_hz * 1e6))};
+    if (retryIoctl(*io_, fd_, VIDIOC_S_PARM, &parm) != 0 ||
+        (parm.parm.capture.capability & V4L2_CAP_TIMEPERFRAME) == 0) {
+      refuse("frame_rate_hz", requested, "cannot set its frame interval (VIDIOC_S_PARM)");
+    }
+    const v4l2_fract answer = parm.parm.capture.timeperframe;
+    const double rate_hz = answer.numerator == 0 ? 0.0
+                                                 : static_cast<double>(answer.denominator) /
+                                                       static_cast<double>(answer.numerator);
+    if (std::abs(rate_hz - options_.frame_rate_hz) > 0.01 * options_.frame_rate_hz) {
+      refuse("frame_rate_hz", requested, "offers " + formatValue(rate_hz) + " Hz");
+    }
   }
 
   void mapBuffers() {
@@ -483,6 +507,7 @@ Violations V4l2Options::validate() const {
                  "pixel_format", pixel_format, "must be GREY, Y16, YUYV or empty");
   checks.inRange("buffer_count", buffer_count, 2, 32);
   checks.nonNegative("exposure_us", exposure_us);
+  checks.inRange("frame_rate_hz", frame_rate_hz, 0.0, 10'000.0);
   return checks.take();
 }
 

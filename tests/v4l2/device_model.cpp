@@ -280,6 +280,11 @@ std::vector<DeliveredFrame> V4l2DeviceModel::delivered(const std::string& path) 
   return deviceAt(path).delivered;
 }
 
+std::int64_t V4l2DeviceModel::frameIntervalNs(const std::string& path) const {
+  std::lock_guard lock(mutex_);
+  return deviceAt(path).interval_ns;
+}
+
 v4l2_pix_format V4l2DeviceModel::format(const std::string& path) const {
   std::lock_guard lock(mutex_);
   return deviceAt(path).pix;
@@ -410,6 +415,7 @@ int V4l2DeviceModel::handleIoctl(Device& device, int fd, unsigned long request, 
     case VIDIOC_G_PARM:
     case VIDIOC_S_PARM: {
       auto& parm = *static_cast<v4l2_streamparm*>(arg);
+      if (!device.config.has_frame_interval) return fail(ENOTTY);
       if (parm.type != V4L2_BUF_TYPE_VIDEO_CAPTURE) return fail(EINVAL);
       const v4l2_fract wanted = parm.parm.capture.timeperframe;
       if (request == VIDIOC_S_PARM && wanted.numerator > 0 && wanted.denominator > 0) {

@@ -48,6 +48,8 @@ struct DeviceModelConfig {
   bool has_exposure_control = true;
   std::int32_t exposure_100us = 40;
   std::uint32_t max_buffers = 8;
+  /// G_PARM/S_PARM exist (any interval is taken); without them they are ENOTTY.
+  bool has_frame_interval = true;
 };
 
 /// One frame as the model delivered it.
@@ -79,6 +81,8 @@ class V4l2DeviceModel final : public V4l2Io {
   void unplug(const std::string& path);
   /// The frames the device delivered (DQBUF) since it was added.
   std::vector<DeliveredFrame> delivered(const std::string& path) const;
+  /// The frame interval the device runs at now, ns.
+  std::int64_t frameIntervalNs(const std::string& path) const;
   /// The format the device is set to now.
   v4l2_pix_format format(const std::string& path) const;
   /// Client mappings of device buffers not yet unmapped, over all devices.

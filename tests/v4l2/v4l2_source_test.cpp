@@ -214,10 +214,11 @@ TEST(V4l2Options, ValidateNamesEveryBrokenRule) {
   options.buffer_count = 1;
   options.exposure_us = -5;
   options.pixel_format = "RGB3";
+  options.frame_rate_hz = -1.0;
   std::vector<std::string> keys;
   for (const Violation& violation : options.validate()) keys.push_back(violation.key);
   EXPECT_EQ(keys, (std::vector<std::string>{"height_px", "pixel_format", "buffer_count",
-                                            "exposure_us"}));
+                                            "exposure_us", "frame_rate_hz"}));
   EXPECT_TRUE(V4l2Options{}.validate().empty());
 }
 
@@ -393,6 +394,28 @@ TEST(V4l2Timestamps, AnExposureTheDriverCannotSetIsRefused) {
   V4l2Options options;
   options.exposure_us = 2000;
   expectStartRefused(config, options, "exposure_us", "2000", "EXPOSURE_ABSOLUTE");
+}
+
+TEST(V4l2FrameRate, IsSetThroughTheFrameInterval) {
+  V4l2Options options;
+  options.frame_rate_hz = 250.0;
+  Rig rig(DeviceModelConfig{}, options);
+  rig.source->start();
+  EXPECT_EQ(rig.model->frameIntervalNs(kDevice), 4'000'000);
+  CameraFrame frame;
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_EQ(rig.source->camera(0).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
+  }
+  const std::vector<DeliveredFrame> delivered = rig.model->delivered(kDevice);
+  EXPECT_EQ(delivered[2].timestamp_ns - delivered[1].timestamp_ns, 4'000'000);
+}
+
+TEST(V4l2FrameRate, ADriverWithoutFrameIntervalsIsRefused) {
+  DeviceModelConfig config;
+  config.has_frame_interval = false;
+  V4l2Options options;
+  options.frame_rate_hz = 60.0;
+  expectStartRefused(config, options, "frame_rate_hz", "60", "VIDIOC_S_PARM");
 }
 
 TEST(V4l2Timestamps, RawDeviceClockIsKeptAsDeviceTimeAndArrivalIsUsed) {

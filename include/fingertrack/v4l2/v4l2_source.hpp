@@ -28,6 +28,9 @@ struct V4l2Options {
   /// driver's exposure alone. Either way the exposure read back shifts driver timestamps to
   /// mid-exposure.
   int exposure_us = 0;
+  /// Frame rate to set with VIDIOC_S_PARM, Hz; 0 leaves the driver's. A driver that cannot set
+  /// it, or answers more than 1 % off, is refused.
+  double frame_rate_hz = 0.0;
 
   /// Keys as the fields are named.
   Violations validate() const;
