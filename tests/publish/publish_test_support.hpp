@@ -98,12 +98,19 @@ class RawSubscriber {
   /// Waits until `count` messages have arrived or none arrived for idle_ms (a hang guard, not a
   /// timing assertion); then returns every message received so far.
   std::vector<std::vector<std::uint8_t>> receive(size_t count, int idle_ms = 5000) {
+    using Clock = std::chrono::steady_clock;
     std::unique_lock lock(mutex_);
     size_t seen = messages_.size();
+    Clock::time_point last_progress = Clock::now();
     while (messages_.size() < count) {
-      arrived_.wait_for(lock, std::chrono::milliseconds(idle_ms));
-      if (messages_.size() == seen) break;
-      seen = messages_.size();
+      // Condition variables may wake spuriously: only the clock decides that nothing came.
+      arrived_.wait_for(lock, std::chrono::milliseconds(20));
+      if (messages_.size() != seen) {
+        seen = messages_.size();
+        last_progress = Clock::now();
+      } else if (Clock::now() - last_progress > std::chrono::milliseconds(idle_ms)) {
+        break;
+      }
     }
     return messages_;
   }
