@@ -38,8 +38,11 @@ Violations LcmPublisherOptions::validate() const {
   return checks.take();
 }
 
-LcmPublisher::LcmPublisher(LcmPublisherOptions options) : options_(std::move(options)) {
-  throwIfInvalid("LcmPublisherOptions", options_.validate());
+LcmPublisher::LcmPublisher(LcmPublisherOptions options)
+    : options_((throwIfInvalid("LcmPublisherOptions", options.validate()), std::move(options))),
+      queue_(options_.threaded ? static_cast<std::size_t>(options_.queue_capacity) : 1),
+      // Room for every buffer there is, so that returning one never displaces another.
+      free_buffers_(options_.threaded ? static_cast<std::size_t>(options_.queue_capacity) + 2 : 1) {
   lcm_ = lcm_create(options_.url.c_str());
   if (lcm_ == nullptr) {
     throw InputError("--lcm-url", "lcm_url", options_.url,
@@ -50,20 +53,17 @@ LcmPublisher::LcmPublisher(LcmPublisherOptions options) : options_(std::move(opt
   latency_ns_.assign(static_cast<std::size_t>(options_.latency_window), 0);
   percentile_scratch_.reserve(latency_ns_.size());
   if (options_.threaded) {
-    ring_.resize(static_cast<std::size_t>(options_.queue_capacity));
-    for (Slot& slot : ring_) slot.bytes.resize(options_.initial_message_bytes);
-    in_flight_.bytes.resize(options_.initial_message_bytes);
+    // One per queue place and one in flight; the producer holds staging_.
+    for (int i = 0; i <= options_.queue_capacity; ++i) {
+      free_buffers_.push(std::vector<std::uint8_t>(options_.initial_message_bytes));
+    }
     thread_ = std::thread([this] { run(); });
   }
 }
 
 LcmPublisher::~LcmPublisher() {
   if (thread_.joinable()) {
-    {
-      std::lock_guard lock(queue_mutex_);
-      stopping_ = true;
-    }
-    queue_changed_.notify_all();
+    queue_.close();
     thread_.join();
   }
   lcm_destroy(lcm_);
@@ -88,30 +88,25 @@ bool LcmPublisher::countFailure() noexcept {
 bool LcmPublisher::submit(const char* channel, std::size_t size, TimeNs pair_complete_ns) noexcept {
   const std::size_t channel_length = std::strlen(channel);
   if (channel_length >= kMaxChannelLength) return countFailure();
-  Slot* slot = &sync_slot_;
-  std::unique_lock lock(queue_mutex_, std::defer_lock);
-  if (options_.threaded) {
-    lock.lock();
-    if (count_ == ring_.size()) {
-      head_ = (head_ + 1) % ring_.size();
-      --count_;
-      std::lock_guard stats_lock(stats_mutex_);
-      ++counters_.dropped;
-    }
-    slot = &ring_[(head_ + count_) % ring_.size()];
-  }
-  std::memcpy(slot->channel.data(), channel, channel_length + 1);
-  std::swap(slot->bytes, staging_);
-  slot->size = size;
-  slot->pair_complete_ns = pair_complete_ns;
+  Slot& slot = sync_slot_;
+  std::memcpy(slot.channel.data(), channel, channel_length + 1);
+  slot.size = size;
+  slot.pair_complete_ns = pair_complete_ns;
+  std::swap(slot.bytes, staging_);
   if (!options_.threaded) {
-    const bool sent = send(*slot);
-    std::swap(slot->bytes, staging_);
+    const bool sent = send(slot);
+    std::swap(slot.bytes, staging_);
     return sent;
   }
-  ++count_;
-  lock.unlock();
-  queue_changed_.notify_all();
+  std::optional<Slot> displaced = queue_.push(std::move(slot));
+  if (displaced) {
+    // The oldest message, dropped, or (closed queue) this one, refused.
+    staging_ = std::move(displaced->bytes);
+  } else if (std::optional<std::vector<std::uint8_t>> buffer = free_buffers_.tryPop()) {
+    staging_ = std::move(*buffer);
+  }
+  // Otherwise staging_ is empty and grows on the next message: only if the thread holds more
+  // buffers than the queue has places, which it does not.
   return true;
 }
 
@@ -135,35 +130,33 @@ bool LcmPublisher::send(const Slot& slot) noexcept {
 }
 
 void LcmPublisher::run() {
-  std::unique_lock lock(queue_mutex_);
-  for (;;) {
-    queue_changed_.wait(lock, [this] { return count_ > 0 || stopping_; });
-    if (count_ == 0) return;
-    Slot& next = ring_[head_];
-    std::swap(in_flight_.bytes, next.bytes);
-    in_flight_.channel = next.channel;
-    in_flight_.size = next.size;
-    in_flight_.pair_complete_ns = next.pair_complete_ns;
-    head_ = (head_ + 1) % ring_.size();
-    --count_;
-    sending_ = true;
-    lock.unlock();
-    send(in_flight_);
-    lock.lock();
-    sending_ = false;
-    queue_changed_.notify_all();
+  constexpr TimeNs kWaitNs = 100'000'000;
+  while (!queue_.closed() || queue_.size() > 0) {
+    std::optional<Slot> slot = queue_.pop(kWaitNs);
+    if (!slot) continue;
+    send(*slot);
+    free_buffers_.push(std::move(slot->bytes));
+    {
+      std::lock_guard lock(completed_mutex_);
+      ++completed_;
+    }
+    completed_changed_.notify_all();
   }
 }
 
 void LcmPublisher::flush() {
   if (!options_.threaded) return;
-  std::unique_lock lock(queue_mutex_);
-  queue_changed_.wait(lock, [this] { return count_ == 0 && !sending_; });
+  // Dropping takes the oldest first, so everything queued before now is done once as many
+  // messages have been sent or dropped as had been pushed.
+  const std::int64_t target = queue_.pushed();
+  std::unique_lock lock(completed_mutex_);
+  completed_changed_.wait(lock, [&] { return completed_ + queue_.dropped() >= target; });
 }
 
 PublisherStats LcmPublisher::stats() const {
   std::lock_guard lock(stats_mutex_);
   PublisherStats stats = counters_;
+  stats.dropped = queue_.dropped();
   if (latency_count_ > 0) {
     percentile_scratch_.assign(latency_ns_.begin(),
                                latency_ns_.begin() + static_cast<std::ptrdiff_t>(latency_count_));

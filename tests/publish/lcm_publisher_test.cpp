@@ -86,6 +86,9 @@ TEST(LcmPublisher, ThreadedPublisherDeliversEveryPoseInOrderBitIdentical) {
   EXPECT_EQ(stats.latency_samples, kPoses);
   EXPECT_GT(stats.latency_p50_us, 0.0);
   EXPECT_GE(stats.latency_p99_us, stats.latency_p50_us);
+  // For the record, not asserted: a burst measures queueing more than the network.
+  std::printf("burst of %d poses: pair complete -> lcm_publish returned p50 %.1f us, p99 %.1f us\n",
+              kPoses, stats.latency_p50_us, stats.latency_p99_us);
 }
 
 TEST(LcmPublisher, SynchronousPublisherSendsTheSameBytes) {
@@ -97,6 +100,8 @@ TEST(LcmPublisher, SynchronousPublisherSendsTheSameBytes) {
   publishAll(publisher, poses);
   // Synchronous: every message has left before publish() returned.
   EXPECT_EQ(publisher.stats().published, kPoses);
+  std::printf("synchronous: encode + lcm_publish p50 %.1f us, p99 %.1f us\n",
+              publisher.stats().latency_p50_us, publisher.stats().latency_p99_us);
   expectSameBytes(subscriber.receive(poses.size()), poses);
 }
 
@@ -109,6 +114,7 @@ TEST(LcmPublisher, FullQueueDropsTheOldestAndKeepsTheNewest) {
   publishAll(publisher, poses);
   const PublisherStats stats = publisher.stats();
   EXPECT_EQ(stats.published + stats.dropped, kPoses);
+  std::printf("queue of 1: %lld of %d dropped\n", static_cast<long long>(stats.dropped), kPoses);
   EXPECT_EQ(stats.failed, 0);
   // How many are dropped depends on the scheduler; what arrives does not: a subsequence of what
   // was sent, in order, ending with the newest.

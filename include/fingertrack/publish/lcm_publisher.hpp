@@ -21,6 +21,7 @@
 #include <thread>
 #include <vector>
 
+#include "fingertrack/capture/bounded_queue.hpp"
 #include "fingertrack/core/types.hpp"
 #include "fingertrack/core/validation.hpp"
 
@@ -119,15 +120,15 @@ class LcmPublisher {
   std::vector<std::uint8_t> staging_;
   Slot sync_slot_;
 
-  // Ring of queued messages; buffers are swapped in and out, never copied or freed.
-  mutable std::mutex queue_mutex_;
-  std::condition_variable queue_changed_;
-  std::vector<Slot> ring_;
-  std::size_t head_ = 0;
-  std::size_t count_ = 0;
-  bool sending_ = false;
-  bool stopping_ = false;
-  Slot in_flight_;
+  // Threaded mode. Buffers circulate staging → queue → publish thread → free list → staging, so
+  // none is allocated after the start; a message dropped from the full queue gives its buffer
+  // straight back to the producer.
+  BoundedQueue<Slot> queue_;
+  BoundedQueue<std::vector<std::uint8_t>> free_buffers_;
+  std::mutex completed_mutex_;
+  std::condition_variable completed_changed_;
+  /// Messages the publish thread has finished with (sent or failed).
+  std::int64_t completed_ = 0;
   std::thread thread_;
 
   mutable std::mutex stats_mutex_;
