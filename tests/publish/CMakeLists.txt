@@ -1,6 +1,9 @@
 ft_add_test(publish_test
   SOURCES messages_test.cpp pose_extrapolation_test.cpp lcm_publisher_test.cpp
+          step_publisher_test.cpp
   DEPS ft_publish)
+# Its own binary: it replaces malloc for the whole process.
+ft_add_test(publish_allocation_test SOURCES allocation_test.cpp DEPS ft_publish)
 
 # Used by the Python subscriber test: publishes sample poses and writes their bytes to a file.
 add_executable(publish_sample_poses publish_sample_poses.cpp)
