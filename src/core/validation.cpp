@@ -49,4 +49,11 @@ void throwIfInvalid(const std::string& file, const Violations& violations,
   throw InputError(file, key_prefix + first.key, first.value, first.rule);
 }
 
+void appendPrefixed(Violations& all, Violations part, const std::string& prefix) {
+  for (Violation& v : part) {
+    v.key = prefix + v.key;
+    all.push_back(std::move(v));
+  }
+}
+
 }  // namespace fingertrack

@@ -11,13 +11,6 @@ double microsecondsSince(Clock::time_point start) {
   return std::chrono::duration<double, std::micro>(Clock::now() - start).count();
 }
 
-void appendPrefixed(Violations& all, Violations part, const std::string& prefix) {
-  for (Violation& v : part) {
-    v.key = prefix + v.key;
-    all.push_back(std::move(v));
-  }
-}
-
 }  // namespace
 
 Violations ReconstructionOptions::validate() const {

@@ -7,21 +7,12 @@ namespace fingertrack {
 
 Violations TrackerOptions::validate() const {
   Violations all;
-  for (Violation v : reconstruction.validate()) {
-    v.key = "reconstruction." + v.key;
-    all.push_back(std::move(v));
-  }
-  for (Violation v : filter.validate()) {
-    v.key = "filter." + v.key;
-    all.push_back(std::move(v));
-  }
-  for (Violation v : grab.validate()) {
-    v.key = "grab." + v.key;
-    all.push_back(std::move(v));
-  }
+  appendPrefixed(all, reconstruction.validate(), "reconstruction.");
+  appendPrefixed(all, filter.validate(), "filter.");
+  appendPrefixed(all, grab.validate(), "grab.");
   Checks checks;
   checks.positive("image_association_px", image_association_px);
-  for (Violation& v : checks.take()) all.push_back(std::move(v));
+  appendPrefixed(all, checks.take(), "");
   return all;
 }
 

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "fingertrack/camera/rig.hpp"
+#include "fingertrack/daemon/config.hpp"
 #include "fingertrack/model/glove.hpp"
 
 namespace fingertrack {
@@ -15,6 +16,7 @@ namespace {
 TEST(ConfigFiles, EveryShippedFileLoads) {
   const std::map<std::string, std::function<void(const std::string&)>> loaders = {
       {"glove.yaml", [](const std::string& path) { loadGlove(path); }},
+      {"fingertrackd.yaml", [](const std::string& path) { loadDaemonConfig(path); }},
   };
   int loaded = 0;
   for (const auto& entry : std::filesystem::directory_iterator(FT_SOURCE_DIR "/config")) {

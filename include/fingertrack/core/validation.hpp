@@ -36,6 +36,9 @@ class Checks {
   Violations violations_;
 };
 
+/// Appends `part` to `all` with `prefix` before each key (options nested in options).
+void appendPrefixed(Violations& all, Violations part, const std::string& prefix);
+
 /// Throws InputError(file, ...) for the first violation, if any.
 void throwIfInvalid(const std::string& file, const Violations& violations,
                     const std::string& key_prefix = {});

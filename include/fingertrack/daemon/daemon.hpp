@@ -1,0 +1,45 @@
+#pragma once
+// fingertrackd's pipeline (docs/fingertrackd.md):
+//   source → stereo pairing → tracker (segmentation … EKF, gesture) → publisher
+// Live sources: one capture thread per camera → pairer → bounded drop-oldest queue → the
+// tracking thread; LCM sends on the publisher's own thread, so the network never blocks
+// tracking. Offline sources (sim, replay, blobs) run the same stages on the calling thread with
+// the source's own clock and a synchronous publisher: a run is deterministic.
+#include <atomic>
+#include <memory>
+#include <string>
+
+#include "fingertrack/daemon/config.hpp"
+
+namespace fingertrack {
+
+/// Why run() returned, mapped to the process exit code.
+enum class DaemonExit {
+  /// Signal, run_seconds reached, or the end of offline data.
+  kStopped = 0,
+  /// Every camera went away.
+  kDevicesLost = 1,
+};
+
+class Daemon {
+ public:
+  /// Loads calibration and glove, opens the source, the LCM URL(s) and the record log. Throws
+  /// InputError for anything bad, before any of it is used.
+  explicit Daemon(DaemonConfig config);
+  ~Daemon();
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  /// Runs until `stop` is set, the data ends, run_seconds pass or every camera is lost.
+  /// `live_status` prints a one-line status to stdout about ten times a second.
+  DaemonExit run(const std::atomic<bool>& stop, bool live_status);
+
+  /// What the source resolved to, for the start-up log: "replay:DIR (2 cameras, offline)".
+  std::string describeSource() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace fingertrack

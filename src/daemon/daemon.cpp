@@ -1,0 +1,430 @@
+#include "fingertrack/daemon/daemon.hpp"
+
+#include <lcm/eventlog.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+#include <spdlog/spdlog.h>
+
+#include "fingertrack/aravis/aravis_source.hpp"
+#include "fingertrack/capture/bounded_queue.hpp"
+#include "fingertrack/capture/frame_pool.hpp"
+#include "fingertrack/capture/stereo_pairer.hpp"
+#include "fingertrack/core/input_error.hpp"
+#include "fingertrack/daemon/service_notifier.hpp"
+#include "fingertrack/publish/lcm_publisher.hpp"
+#include "fingertrack/publish/messages.hpp"
+#include "fingertrack/publish/step_publisher.hpp"
+#include "fingertrack/sim/sim_rig.hpp"
+#include "fingertrack/sources/replay_source.hpp"
+#include "fingertrack/sources/sim_source.hpp"
+#include "fingertrack/v4l2/v4l2_source.hpp"
+
+namespace fingertrack {
+namespace {
+
+/// Samples of a per-frame duration; percentiles over the last `capacity` values. Only status
+/// (about once a second) sorts, into its own scratch.
+class DurationWindow {
+ public:
+  explicit DurationWindow(std::size_t capacity) : values_(capacity), scratch_(capacity) {}
+  void add(double value) noexcept {
+    values_[next_] = value;
+    next_ = (next_ + 1) % values_.size();
+    count_ = std::min(count_ + 1, values_.size());
+  }
+  double percentile(double fraction) {
+    if (count_ == 0) return 0.0;
+    std::copy_n(values_.begin(), count_, scratch_.begin());
+    const auto rank = static_cast<std::ptrdiff_t>(
+        std::min<double>(static_cast<double>(count_ - 1), fraction * static_cast<double>(count_)));
+    std::nth_element(scratch_.begin(), scratch_.begin() + rank,
+                     scratch_.begin() + static_cast<std::ptrdiff_t>(count_));
+    return scratch_[static_cast<std::size_t>(rank)];
+  }
+
+ private:
+  std::vector<double> values_;
+  std::vector<double> scratch_;
+  std::size_t next_ = 0;
+  std::size_t count_ = 0;
+};
+
+}  // namespace
+
+struct Daemon::Impl {
+  DaemonConfig config;
+  SourceSpec spec;
+  Rig rig;
+  GloveModel glove;
+  std::unique_ptr<FrameSource> source;
+  std::unique_ptr<Tracker> tracker;
+  std::unique_ptr<LcmPublisher> publisher;
+  std::unique_ptr<StepPublisher> step_publisher;
+  std::unique_ptr<LcmPublisher> recorder;
+  std::unique_ptr<StepPublisher> step_recorder;
+  std::unique_ptr<CalibrationHealth> calibration_health;
+  ServiceNotifier notifier;
+
+  blobs_t blobs_message{};
+  status_t status_message{};
+  std::vector<std::vector<Blob>> replay_blobs;
+  std::vector<ImageView> views;
+  std::array<std::int64_t, kMaxCameras> sequences{};
+
+  DurationWindow processing_us{4096};
+  TrackingState last_state = TrackingState::kLost;
+  std::int64_t sets_tracked = 0;
+  std::int64_t grabs = 0;
+  std::int64_t releases = 0;
+  TimeNs started_ns = 0;
+  TimeNs next_status_ns = 0;
+  TimeNs next_line_ns = 0;
+  std::int64_t sets_at_last_line = 0;
+  TimeNs last_line_ns = 0;
+  double fps = 0.0;
+  std::mutex lost_mutex;
+  std::vector<bool> camera_lost;
+  bool camera_state_changed = false;
+  std::atomic<std::int64_t> pool_exhausted{0};
+  PairingStatus pairing;
+  const TrackStep* last_step = nullptr;
+
+  explicit Impl(DaemonConfig c) : config(std::move(c)), spec(parseSourceSpec(config.source)) {
+    std::string calibration = config.calibration_file;
+    std::string glove_file = config.glove_file;
+    if (spec.kind == "replay") {
+      if (calibration.empty()) calibration = spec.argument + "/calibration.yaml";
+      if (glove_file.empty() && std::filesystem::exists(spec.argument + "/glove.yaml"))
+        glove_file = spec.argument + "/glove.yaml";
+    }
+    if (calibration.empty() && spec.kind != "sim")
+      throw InputError("--calibration", "rig.calibration_file", "",
+                       "is required for source " + spec.kind);
+    rig = calibration.empty() ? sim::makeRig() : loadStereoCalibration(calibration);
+    if (!glove_file.empty()) glove = loadGlove(glove_file);
+    tracker = std::make_unique<Tracker>(rig, glove, config.tracker);
+
+    if (spec.kind == "sim") {
+      source = std::make_unique<SimSource>(config.sim);
+    } else if (spec.kind == "replay") {
+      ReplaySourceOptions options;
+      options.rate = config.replay_rate;
+      options.camera_count = rig.cameraCount();
+      source = std::make_unique<ReplaySource>(spec.argument, options);
+    } else if (spec.kind == "aravis") {
+      AravisOptions options = config.aravis;
+      if (config.aravis_trigger) options.trigger = parseAravisTrigger(*config.aravis_trigger);
+      source = openAravisSource(spec.items(), options);
+    } else if (spec.kind == "v4l2") {
+      source = openV4l2Source(spec.items(), config.v4l2);
+    }
+    if (source && source->cameraCount() != rig.cameraCount())
+      throw InputError(calibration.empty() ? "--calibration" : calibration, "cameras",
+                       std::to_string(rig.cameraCount()),
+                       "must match the source's " + std::to_string(source->cameraCount()) + " cameras");
+
+    LcmPublisherOptions publish;
+    publish.url = config.lcm_url;
+    publish.threaded = live();
+    publisher = std::make_unique<LcmPublisher>(publish);
+    step_publisher = std::make_unique<StepPublisher>(*publisher, glove);
+    if (!config.record_file.empty()) {
+      LcmPublisherOptions record;
+      record.url = "file://" + config.record_file + "?mode=w";
+      record.threaded = false;
+      recorder = std::make_unique<LcmPublisher>(record);
+      step_recorder = std::make_unique<StepPublisher>(*recorder, glove);
+    }
+    calibration_health = std::make_unique<CalibrationHealth>(glove);
+    camera_lost.assign(static_cast<std::size_t>(rig.cameraCount()), false);
+  }
+
+  bool live() const { return source && source->live(); }
+  TimeNs wallOffset() const { return source ? source->wallOffsetNs() : 0; }
+
+  /// Everything after pairing, shared by every source. Never throws.
+  void track(TimeNs t_ns, std::int64_t sequence, TimeNs pair_complete_ns, TimeNs wall_offset_ns,
+             const TrackStep& step) noexcept {
+    const FrameMetadata frame{t_ns, wall_offset_ns, sequence};
+    step_publisher->publish(step, frame, pair_complete_ns);
+    if (recorder) {
+      const auto cameras = static_cast<std::size_t>(rig.cameraCount());
+      toBlobs(frame, step.reconstruction.blobs, std::span(sequences.data(), cameras), blobs_message);
+      recorder->publish(kBlobsChannel, blobs_message);
+      step_recorder->publish(step, frame, kNoPairTime);
+    }
+    grabs += step.grab.event.type == GrabEventType::kGrab ? 1 : 0;
+    releases += step.grab.event.type == GrabEventType::kRelease ? 1 : 0;
+    calibration_health->update(step.measurements);
+    ++sets_tracked;
+  }
+
+  void trackSet(const FrameSet& set) noexcept {
+    const auto start = std::chrono::steady_clock::now();
+    views.clear();
+    for (int c = 0; c < set.camera_count; ++c) {
+      views.push_back(set.frames[static_cast<std::size_t>(c)]->image.view());
+      sequences[static_cast<std::size_t>(c)] = set.frames[static_cast<std::size_t>(c)]->sequence;
+    }
+    const TrackStep& step = tracker->process(set.t_ns, views);
+    last_step = &step;
+    track(set.t_ns, set.frames[0]->sequence, set.arrival_t_ns, wallOffset(), step);
+    processing_us.add(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count());
+    notifier.frameFlowed(monotonicNowNs());
+  }
+
+  void periodic(const TrackStep* step, bool live_status) {
+    const TimeNs now = monotonicNowNs();
+    const TrackingState state = step ? step->filter.state : last_state;
+    bool changed = state != last_state;
+    {
+      std::lock_guard lock(lost_mutex);
+      changed = changed || camera_state_changed;
+      camera_state_changed = false;
+    }
+    last_state = state;
+    if (changed || now >= next_status_ns) {
+      next_status_ns = now + static_cast<TimeNs>(1e9 / config.status_rate_hz);
+      publishStatus(now, state);
+    }
+    if (live_status && now >= next_line_ns) {
+      next_line_ns = now + 100'000'000;
+      printStatusLine(now, step);
+    }
+  }
+
+  void publishStatus(TimeNs now, TrackingState state) {
+    TrackerStatus status;
+    status.t_ns = now;
+    status.wall_offset_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                std::chrono::system_clock::now().time_since_epoch()).count() - now;
+    status.source = config.source;
+    status.uptime_s = 1e-9 * static_cast<double>(now - started_ns);
+    if (source)
+      for (CameraIndex c = 0; c < source->cameraCount(); ++c)
+        status.cameras.push_back(source->camera(c).stats());
+    status.pairs_made = pairing.sets;
+    for (int c = 0; c < rig.cameraCount(); ++c) status.pairs_unpaired += pairing.dropped[static_cast<std::size_t>(c)];
+    status.desync = pairing.desync;
+    status.skew_ns = rig.cameraCount() > 1 ? pairing.skew_ns[1] : 0;
+    status.tracking_state = state;
+    status.processing_p50_us = processing_us.percentile(0.5);
+    status.processing_p99_us = processing_us.percentile(0.99);
+    const PublisherStats published = publisher->stats();
+    status.latency_p50_us = published.latency_p50_us;
+    status.latency_p99_us = published.latency_p99_us;
+    status.messages_dropped = published.dropped;
+    status.link_length_residual_mm = calibration_health->residualRmsMm();
+    status.calibration_ok = calibration_health->ok();
+    toStatus(status, status_message);
+    publisher->publish(kStatusChannel, status_message);
+    if (recorder) recorder->publish(kStatusChannel, status_message);
+    notifier.status(statusText(state, published));
+  }
+
+  std::string statusText(TrackingState state, const PublisherStats& published) const {
+    char text[160];
+    std::snprintf(text, sizeof text, "%s, %.0f fps, latency p50 %.2f ms p99 %.2f ms, %lld sets",
+                  toString(state), fps, 1e-3 * published.latency_p50_us,
+                  1e-3 * published.latency_p99_us, static_cast<long long>(sets_tracked));
+    return text;
+  }
+
+  void printStatusLine(TimeNs now, const TrackStep* step) {
+    if (last_line_ns != 0 && now > last_line_ns)
+      fps = static_cast<double>(sets_tracked - sets_at_last_line) * 1e9 / static_cast<double>(now - last_line_ns);
+    sets_at_last_line = sets_tracked;
+    last_line_ns = now;
+    const PublisherStats published = publisher->stats();
+    char tip[96] = "no pose";
+    if (step && step->filter.state != TrackingState::kLost) {
+      const Vec3 p = step->filter.tip.translation();
+      std::snprintf(tip, sizeof tip, "tip (%+7.1f %+7.1f %+7.1f) mm", 1e3 * p.x(), 1e3 * p.y(), 1e3 * p.z());
+    }
+    std::printf("\r%7.1f s %5.0f fps  latency %.2f/%.2f ms  %-10s %s  %s %3.0f %%  grabs %lld   ",
+                1e-9 * static_cast<double>(now - started_ns), fps, 1e-3 * published.latency_p50_us,
+                1e-3 * published.latency_p99_us, step ? toString(step->filter.state) : "lost", tip,
+                step && step->grab.grabbing ? "GRAB" : "open", step ? 100.0 * step->grab.strength : 0.0,
+                static_cast<long long>(grabs));
+    std::fflush(stdout);
+  }
+
+  bool timeUp(TimeNs now) const {
+    return config.run_seconds > 0 && now - started_ns >= static_cast<TimeNs>(config.run_seconds * 1e9);
+  }
+
+  int poolCapacity() const {
+    const int cameras = rig.cameraCount();
+    // Frames waiting in the pairer, in the queue, in the tracker and in each capture thread.
+    return cameras * (StereoPairerOptions{}.pending_per_camera + 2) + cameras * (config.queue_capacity + 1);
+  }
+
+  StereoPairerOptions pairerOptions() const {
+    StereoPairerOptions options;
+    options.camera_count = rig.cameraCount();
+    options.tolerance_ns = static_cast<TimeNs>(config.pair_tolerance_ms * 1e6);
+    return options;
+  }
+
+  DaemonExit runOffline(const std::atomic<bool>& stop, bool live_status) {
+    FramePool pool(poolCapacity());
+    StereoPairer pairer(pool, pairerOptions());
+    FrameSet set;
+    const TimeNs timeout = static_cast<TimeNs>(config.grab_timeout_ms * 1e6);
+    bool end = false;
+    while (!stop.load() && !end && !timeUp(monotonicNowNs())) {
+      bool completed = false;
+      for (CameraIndex c = 0; c < source->cameraCount() && !end; ++c) {
+        CameraFrame* frame = pool.acquire();
+        if (frame == nullptr) break;
+        const GrabStatus status = source->camera(c).grab(*frame, timeout);
+        if (status != GrabStatus::kFrame) {
+          pool.release(frame);
+          end = status == GrabStatus::kEndOfData || status == GrabStatus::kDeviceLost;
+          continue;
+        }
+        completed = pairer.push(frame, set) || completed;
+      }
+      pairing = pairer.status();
+      if (completed) {
+        trackSet(set);
+        pool.release(set);
+      }
+      periodic(last_step, live_status);
+    }
+    pairer.flush();
+    return DaemonExit::kStopped;
+  }
+
+
+  /// One capture thread per camera: grab into a pooled frame, pair, queue. The queue drops the
+  /// oldest set when tracking falls behind, so a camera never waits for the tracker.
+  void capture(CameraIndex camera, FramePool& pool, StereoPairer& pairer,
+               BoundedQueue<FrameSet>& queue, const std::atomic<bool>& stop) noexcept {
+    CameraStream& stream = source->camera(camera);
+    const TimeNs timeout = static_cast<TimeNs>(config.grab_timeout_ms * 1e6);
+    CameraFrame spare;
+    FrameSet set;
+    while (!stop.load()) {
+      CameraFrame* frame = pool.acquire();
+      // An exhausted pool means tracking holds everything; the frame is read and discarded so
+      // the driver's buffers keep cycling.
+      const GrabStatus status = stream.grab(frame ? *frame : spare, timeout);
+      if (frame == nullptr) {
+        pool_exhausted.fetch_add(1);
+        continue;
+      }
+      if (status == GrabStatus::kFrame) {
+        if (pairer.push(frame, set))
+          if (std::optional<FrameSet> displaced = queue.push(set)) pool.release(*displaced);
+        continue;
+      }
+      pool.release(frame);
+      if (status == GrabStatus::kDeviceLost || status == GrabStatus::kEndOfData) {
+        spdlog::error("camera {} ({}): {}", camera, stream.name(), toString(status));
+        std::lock_guard lock(lost_mutex);
+        camera_lost[static_cast<std::size_t>(camera)] = true;
+        camera_state_changed = true;
+        return;
+      }
+    }
+  }
+
+  bool allCamerasLost() {
+    std::lock_guard lock(lost_mutex);
+    return std::all_of(camera_lost.begin(), camera_lost.end(), [](bool lost) { return lost; });
+  }
+
+  DaemonExit runLive(const std::atomic<bool>& stop, bool live_status) {
+    FramePool pool(poolCapacity());
+    StereoPairer pairer(pool, pairerOptions());
+    BoundedQueue<FrameSet> queue(static_cast<std::size_t>(config.queue_capacity));
+    std::atomic<bool> stop_capture{false};
+    std::vector<std::thread> threads;
+    for (CameraIndex c = 0; c < source->cameraCount(); ++c)
+      threads.emplace_back([&, c] { capture(c, pool, pairer, queue, stop_capture); });
+    DaemonExit exit = DaemonExit::kStopped;
+    while (!stop.load() && !timeUp(monotonicNowNs())) {
+      if (std::optional<FrameSet> set = queue.pop(100'000'000)) {
+        trackSet(*set);
+        pool.release(*set);
+      }
+      pairing = pairer.status();
+      periodic(last_step, live_status);
+      if (allCamerasLost()) {
+        exit = DaemonExit::kDevicesLost;
+        break;
+      }
+    }
+    stop_capture = true;
+    queue.close();
+    for (std::thread& thread : threads) thread.join();
+    while (std::optional<FrameSet> set = queue.pop(0)) pool.release(*set);
+    pairer.flush();
+    return exit;
+  }
+
+  DaemonExit runBlobs(const std::atomic<bool>& stop, bool live_status) {
+    lcm_eventlog_t* log = lcm_eventlog_create(spec.argument.c_str(), "r");
+    if (log == nullptr)
+      throw InputError(spec.argument, "source.spec", config.source, "cannot be read as an LCM log");
+    replay_blobs.resize(static_cast<std::size_t>(rig.cameraCount()));
+    while (!stop.load()) {
+      lcm_eventlog_event_t* event = lcm_eventlog_read_next_event(log);
+      if (event == nullptr) break;
+      if (std::string_view(event->channel, static_cast<std::size_t>(event->channellen)) == kBlobsChannel &&
+          blobs_message.decode(event->data, 0, static_cast<int>(event->datalen)) > 0) {
+        fromBlobs(blobs_message, replay_blobs);
+        const TrackStep& step = tracker->processBlobs(blobs_message.t_ns, replay_blobs);
+        const TimeNs wall_offset = blobs_message.utime * 1000 - blobs_message.t_ns;
+        track(blobs_message.t_ns, blobs_message.sequence, monotonicNowNs(), wall_offset, step);
+        last_step = &step;
+        periodic(&step, live_status);
+      }
+      lcm_eventlog_free_event(event);
+    }
+    lcm_eventlog_destroy(log);
+    return DaemonExit::kStopped;
+  }
+};
+
+Daemon::Daemon(DaemonConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {}
+Daemon::~Daemon() = default;
+
+std::string Daemon::describeSource() const {
+  const Impl& d = *impl_;
+  return d.config.source + " (" + std::to_string(d.rig.cameraCount()) + " cameras, " +
+         (d.live() ? "live: a capture thread per camera" : "offline: one thread, the source's clock") + ")";
+}
+
+DaemonExit Daemon::run(const std::atomic<bool>& stop, bool live_status) {
+  Impl& d = *impl_;
+  d.started_ns = monotonicNowNs();
+  if (d.source) d.source->start();
+  d.notifier.ready();
+  DaemonExit exit = DaemonExit::kStopped;
+  if (d.spec.kind == "blobs")
+    exit = d.runBlobs(stop, live_status);
+  else if (d.live())
+    exit = d.runLive(stop, live_status);
+  else
+    exit = d.runOffline(stop, live_status);
+  d.publishStatus(monotonicNowNs(), d.last_state);
+  d.notifier.stopping();
+  if (d.source) d.source->stop();
+  d.publisher->flush();
+  if (d.recorder) d.recorder->flush();
+  if (live_status) std::printf("\n");
+  return exit;
+}
+
+}  // namespace fingertrack

@@ -1,0 +1,96 @@
+// fingertrackd: the tracking service (docs/fingertrackd.md). Reads the config, applies the
+// command-line overrides, validates everything, logs the effective configuration, then runs the
+// pipeline until SIGINT/SIGTERM or the end of offline data.
+#include <unistd.h>
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include "fingertrack/core/input_error.hpp"
+#include "fingertrack/daemon/daemon.hpp"
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+
+extern "C" void onSignal(int) { g_stop.store(true); }
+
+void installSignalHandlers() {
+  struct sigaction action {};
+  action.sa_handler = onSignal;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace fingertrack;
+  CLI::App app{"fingertrackd: optical finger tracking, published over LCM"};
+  std::string config_file, source, calibration, glove, lcm_url, record;
+  double rate = -1.0, seconds = -1.0;
+  bool print_config = false, quiet = false;
+  app.add_option("--config", config_file, "YAML configuration (config/fingertrackd.yaml)");
+  app.add_option("--source", source, "sim | replay:DIR | blobs:FILE | aravis:CAM0,CAM1 | v4l2:/dev/videoA,/dev/videoB");
+  app.add_option("--calibration", calibration, "stereo calibration file");
+  app.add_option("--glove", glove, "glove file");
+  app.add_option("--lcm-url", lcm_url, "LCM URL, e.g. udpm://239.255.76.67:7667?ttl=0 or file://out.lcmlog?mode=w");
+  app.add_option("--record", record, "write an LCM log of the blobs of every frame set and the outputs");
+  app.add_option("--rate", rate, "offline sources: 0 = as fast as possible, 1 = real time");
+  app.add_option("--seconds", seconds, "stop after this many seconds (0 = never)");
+  app.add_flag("--print-config", print_config, "print the effective configuration and exit");
+  app.add_flag("--quiet", quiet, "no live status line");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "fingertrackd: %s\n", e.what());
+    return kExitBadInput;
+  }
+  spdlog::set_default_logger(spdlog::stderr_color_mt("fingertrackd"));
+
+  try {
+    DaemonConfig config = config_file.empty() ? DaemonConfig{} : loadDaemonConfig(config_file);
+    if (!source.empty()) config.source = source;
+    if (!calibration.empty()) config.calibration_file = calibration;
+    if (!glove.empty()) config.glove_file = glove;
+    if (!lcm_url.empty()) config.lcm_url = lcm_url;
+    if (!record.empty()) config.record_file = record;
+    if (rate >= 0.0) {
+      config.sim.rate = rate;
+      config.replay_rate = rate;
+    } else if (rate != -1.0) {
+      throw InputError("--rate", "rate", std::to_string(rate), "must be ≥ 0");
+    }
+    if (seconds >= 0.0) config.run_seconds = seconds;
+    throwIfInvalid(config_file.empty() ? "command line" : config_file, config.validate());
+    if (print_config) {
+      std::cout << effectiveConfigYaml(config);
+      return 0;
+    }
+    spdlog::info("effective configuration:");
+    std::istringstream lines(effectiveConfigYaml(config));
+    for (std::string line; std::getline(lines, line);)
+      if (line.find_first_of("%-#") != line.find_first_not_of(' ')) spdlog::info("  {}", line);
+
+    Daemon daemon(config);
+    spdlog::info("source {}; publishing to {}", daemon.describeSource(), config.lcm_url);
+    installSignalHandlers();
+    const bool live_status = !quiet && isatty(STDOUT_FILENO) != 0;
+    const DaemonExit exit = daemon.run(g_stop, live_status);
+    spdlog::info("stopped: {}", exit == DaemonExit::kStopped ? "clean" : "every camera was lost");
+    return static_cast<int>(exit);
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "fingertrackd: %s\n", e.what());
+    return kExitBadInput;
+  }
+}
