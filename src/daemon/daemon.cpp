@@ -80,11 +80,14 @@ struct Daemon::Impl {
   std::vector<ImageView> views;
   std::array<std::int64_t, kMaxCameras> sequences{};
 
-  DurationWindow processing_us{4096};
+  mutable std::mutex processing_mutex;
+  mutable DurationWindow processing_us{4096};
   TrackingState last_state = TrackingState::kLost;
-  std::int64_t sets_tracked = 0;
-  std::int64_t grabs = 0;
-  std::int64_t releases = 0;
+  std::atomic<std::int64_t> sets_tracked{0};
+  std::atomic<std::int64_t> grabs{0};
+  std::atomic<std::int64_t> releases{0};
+  std::atomic<std::int64_t> sets_dropped{0};
+  std::atomic<std::int64_t> frames_unpaired{0};
   TimeNs started_ns = 0;
   TimeNs next_status_ns = 0;
   TimeNs next_line_ns = 0;
@@ -178,8 +181,17 @@ struct Daemon::Impl {
     const TrackStep& step = tracker->process(set.t_ns, views);
     last_step = &step;
     track(set.t_ns, set.frames[0]->sequence, set.arrival_t_ns, wallOffset(), step);
-    processing_us.add(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count());
+    const double processing = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
+    std::lock_guard lock(processing_mutex);
+    processing_us.add(processing);
     notifier.frameFlowed(monotonicNowNs());
+  }
+
+  void notePairing(const PairingStatus& status) {
+    pairing = status;
+    std::int64_t unpaired = 0;
+    for (int c = 0; c < rig.cameraCount(); ++c) unpaired += status.dropped[static_cast<std::size_t>(c)];
+    frames_unpaired = unpaired;
   }
 
   void periodic(const TrackStep* step, bool live_status) {
@@ -213,12 +225,15 @@ struct Daemon::Impl {
       for (CameraIndex c = 0; c < source->cameraCount(); ++c)
         status.cameras.push_back(source->camera(c).stats());
     status.pairs_made = pairing.sets;
-    for (int c = 0; c < rig.cameraCount(); ++c) status.pairs_unpaired += pairing.dropped[static_cast<std::size_t>(c)];
+    status.pairs_unpaired = frames_unpaired;
     status.desync = pairing.desync;
     status.skew_ns = rig.cameraCount() > 1 ? pairing.skew_ns[1] : 0;
     status.tracking_state = state;
-    status.processing_p50_us = processing_us.percentile(0.5);
-    status.processing_p99_us = processing_us.percentile(0.99);
+    {
+      std::lock_guard lock(processing_mutex);
+      status.processing_p50_us = processing_us.percentile(0.5);
+      status.processing_p99_us = processing_us.percentile(0.99);
+    }
     const PublisherStats published = publisher->stats();
     status.latency_p50_us = published.latency_p50_us;
     status.latency_p99_us = published.latency_p99_us;
@@ -235,7 +250,7 @@ struct Daemon::Impl {
     char text[160];
     std::snprintf(text, sizeof text, "%s, %.0f fps, latency p50 %.2f ms p99 %.2f ms, %lld sets",
                   toString(state), fps, 1e-3 * published.latency_p50_us,
-                  1e-3 * published.latency_p99_us, static_cast<long long>(sets_tracked));
+                  1e-3 * published.latency_p99_us, static_cast<long long>(sets_tracked.load()));
     return text;
   }
 
@@ -254,7 +269,7 @@ struct Daemon::Impl {
                 1e-9 * static_cast<double>(now - started_ns), fps, 1e-3 * published.latency_p50_us,
                 1e-3 * published.latency_p99_us, step ? toString(step->filter.state) : "lost", tip,
                 step && step->grab.grabbing ? "GRAB" : "open", step ? 100.0 * step->grab.strength : 0.0,
-                static_cast<long long>(grabs));
+                static_cast<long long>(grabs.load()));
     std::fflush(stdout);
   }
 
@@ -294,7 +309,7 @@ struct Daemon::Impl {
         }
         completed = pairer.push(frame, set) || completed;
       }
-      pairing = pairer.status();
+      notePairing(pairer.status());
       if (completed) {
         trackSet(set);
         pool.release(set);
@@ -358,7 +373,8 @@ struct Daemon::Impl {
         trackSet(*set);
         pool.release(*set);
       }
-      pairing = pairer.status();
+      notePairing(pairer.status());
+      sets_dropped = queue.dropped();
       periodic(last_step, live_status);
       if (allCamerasLost()) {
         exit = DaemonExit::kDevicesLost;
@@ -399,6 +415,28 @@ struct Daemon::Impl {
 
 Daemon::Daemon(DaemonConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {}
 Daemon::~Daemon() = default;
+
+DaemonStats Daemon::stats() const {
+  const Impl& d = *impl_;
+  DaemonStats stats;
+  stats.sets_tracked = d.sets_tracked;
+  stats.grab_events = d.grabs;
+  stats.release_events = d.releases;
+  const PublisherStats published = d.publisher->stats();
+  stats.latency_p50_us = published.latency_p50_us;
+  stats.latency_p99_us = published.latency_p99_us;
+  stats.latency_samples = published.latency_samples;
+  stats.messages_dropped = published.dropped;
+  {
+    std::lock_guard lock(d.processing_mutex);
+    stats.processing_p50_us = d.processing_us.percentile(0.5);
+    stats.processing_p99_us = d.processing_us.percentile(0.99);
+  }
+  stats.sets_dropped = d.sets_dropped;
+  stats.frames_unpaired = d.frames_unpaired;
+  stats.pool_exhausted = d.pool_exhausted;
+  return stats;
+}
 
 std::string Daemon::describeSource() const {
   const Impl& d = *impl_;

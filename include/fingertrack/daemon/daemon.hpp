@@ -6,6 +6,7 @@
 // tracking. Offline sources (sim, replay, blobs) run the same stages on the calling thread with
 // the source's own clock and a synchronous publisher: a run is deterministic.
 #include <atomic>
+#include <cstdint>
 #include <memory>
 #include <string>
 
@@ -21,6 +22,26 @@ enum class DaemonExit {
   kDevicesLost = 1,
 };
 
+/// Counters and timings of a run so far (FINGERTRACK_STATUS carries the same numbers).
+struct DaemonStats {
+  std::int64_t sets_tracked = 0;
+  std::int64_t grab_events = 0;
+  std::int64_t release_events = 0;
+  /// Frame set complete in host memory → lcm_publish of its pose returned, microseconds.
+  double latency_p50_us = 0.0;
+  double latency_p99_us = 0.0;
+  std::int64_t latency_samples = 0;
+  /// Tracking of one set (segmentation to publish call), microseconds.
+  double processing_p50_us = 0.0;
+  double processing_p99_us = 0.0;
+  std::int64_t messages_dropped = 0;
+  /// Sets the live queue dropped because tracking fell behind, and frames the pairer dropped.
+  std::int64_t sets_dropped = 0;
+  std::int64_t frames_unpaired = 0;
+  /// Frames read and discarded because every pooled frame was in use.
+  std::int64_t pool_exhausted = 0;
+};
+
 class Daemon {
  public:
   /// Loads calibration and glove, opens the source, the LCM URL(s) and the record log. Throws
@@ -33,6 +54,9 @@ class Daemon {
   /// Runs until `stop` is set, the data ends, run_seconds pass or every camera is lost.
   /// `live_status` prints a one-line status to stdout about ten times a second.
   DaemonExit run(const std::atomic<bool>& stop, bool live_status);
+
+  /// Safe to call while run() runs in another thread.
+  DaemonStats stats() const;
 
   /// What the source resolved to, for the start-up log: "replay:DIR (2 cameras, offline)".
   std::string describeSource() const;
