@@ -1,2 +1,13 @@
-add_executable(fingertrack-bench fingertrack-bench.cpp)
-target_link_libraries(fingertrack-bench PRIVATE ft_evaluation CLI11::CLI11 ft_warnings)
+add_executable(fingertrack-bench fingertrack-bench.cpp benchmarks_doc.cpp latency.cpp)
+target_link_libraries(fingertrack-bench PRIVATE ft_evaluation ft_daemon CLI11::CLI11 ft_warnings)
+
+if(FT_BUILD_TESTS)
+  # A smoke test of the latency benchmark's plumbing (real daemon, real udpm in a private
+  # network namespace, subscriber): keys present, sets tracked and poses received. No timing
+  # is asserted; the numbers come from `fingertrack-bench latency` itself.
+  add_test(NAME bench_latency_smoke
+    COMMAND ${CMAKE_COMMAND}
+      -DBENCH=$<TARGET_FILE:fingertrack-bench>
+      -DOUT=${CMAKE_CURRENT_BINARY_DIR}/latency_smoke
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/latency_smoke.cmake)
+endif()
