@@ -27,6 +27,7 @@
 #include "fingertrack/sources/replay_source.hpp"
 #include "fingertrack/sources/sim_source.hpp"
 #include "fingertrack/v4l2/v4l2_source.hpp"
+#include "fingertrack/vision/static_mask.hpp"
 
 namespace fingertrack {
 namespace {
@@ -75,6 +76,10 @@ struct Daemon::Impl {
   ServiceNotifier notifier;
 
   blobs_t blobs_message{};
+  debug_image_t debug_image{};
+  TimeNs next_debug_image_ns = 0;
+  std::unique_ptr<StaticMaskLearner> mask_learner;
+  std::atomic<bool>* mask_request = nullptr;
   status_t status_message{};
   std::vector<std::vector<Blob>> replay_blobs;
   std::vector<ImageView> views;
@@ -148,10 +153,58 @@ struct Daemon::Impl {
       step_recorder = std::make_unique<StepPublisher>(*recorder, glove);
     }
     calibration_health = std::make_unique<CalibrationHealth>(glove);
+    // Recorded blobs were masked when they were recorded; masking them again could only differ.
+    if (spec.kind != "blobs") {
+      if (!config.mask_file.empty() && std::filesystem::exists(config.mask_file))
+        tracker->setStaticMask(loadStaticMask(config.mask_file));
+      if (config.mask_learn_s > 0) startMaskLearning();
+    }
     camera_lost.assign(static_cast<std::size_t>(rig.cameraCount()), false);
   }
 
   bool live() const { return source && source->live(); }
+
+  void startMaskLearning() {
+    StaticMaskOptions options;
+    if (config.mask_learn_s > 0) options.window_s = config.mask_learn_s;
+    mask_learner = std::make_unique<StaticMaskLearner>(rig.cameraCount(), options);
+    tracker->setStaticMask(StaticMask{});
+    spdlog::info("learning static reflections for {} s while no glove is seen", options.window_s);
+  }
+
+  /// Frames without a glove teach the mask; once every camera has seen its window the mask is
+  /// applied (and saved) for the rest of the run.
+  void learnMask(const TrackStep& step, TimeNs t_ns) {
+    if (!mask_learner) return;
+    if (step.filter.state == TrackingState::kLost && step.reconstruction.chain.foundCount() == 0)
+      for (CameraIndex c = 0; c < rig.cameraCount(); ++c)
+        mask_learner->addFrame(c, t_ns, step.reconstruction.blobs[static_cast<std::size_t>(c)]);
+    if (!mask_learner->complete()) return;
+    StaticMask mask = mask_learner->result();
+    mask_learner.reset();
+    spdlog::info("static reflections masked: {} circles", mask.size());
+    if (!config.mask_file.empty()) {
+      try {
+        saveStaticMask(config.mask_file, mask);
+      } catch (const InputError& error) {
+        spdlog::error("{}", error.what());
+      }
+    }
+    tracker->setStaticMask(std::move(mask));
+  }
+
+  void publishDebugImages(const FrameSet& set, const TrackStep& step, const FrameMetadata& frame) noexcept {
+    if (config.debug_image_rate_hz <= 0) return;
+    const TimeNs now = monotonicNowNs();
+    if (now < next_debug_image_ns) return;
+    next_debug_image_ns = now + static_cast<TimeNs>(1e9 / config.debug_image_rate_hz);
+    for (int c = 0; c < set.camera_count; ++c) {
+      const auto camera = static_cast<std::size_t>(c);
+      toDebugImage(set.frames[camera]->image.view(), c, config.debug_image_downsample,
+                   step.reconstruction.blobs[camera], frame, debug_image);
+      publisher->publish(kDebugImageChannel, debug_image);
+    }
+  }
   TimeNs wallOffset() const { return source ? source->wallOffsetNs() : 0; }
 
   /// Everything after pairing, shared by every source. Never throws.
@@ -181,6 +234,8 @@ struct Daemon::Impl {
     const TrackStep& step = tracker->process(set.t_ns, views);
     last_step = &step;
     track(set.t_ns, set.frames[0]->sequence, set.arrival_t_ns, wallOffset(), step);
+    publishDebugImages(set, step, FrameMetadata{set.t_ns, wallOffset(), set.frames[0]->sequence});
+    learnMask(step, set.t_ns);
     const double processing = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
     std::lock_guard lock(processing_mutex);
     processing_us.add(processing);
@@ -195,6 +250,7 @@ struct Daemon::Impl {
   }
 
   void periodic(const TrackStep* step, bool live_status) {
+    if (mask_request && mask_request->exchange(false) && spec.kind != "blobs") startMaskLearning();
     const TimeNs now = monotonicNowNs();
     const TrackingState state = step ? step->filter.state : last_state;
     bool changed = state != last_state;
@@ -415,6 +471,8 @@ struct Daemon::Impl {
 
 Daemon::Daemon(DaemonConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {}
 Daemon::~Daemon() = default;
+
+void Daemon::watchMaskRequests(std::atomic<bool>& flag) { impl_->mask_request = &flag; }
 
 DaemonStats Daemon::stats() const {
   const Impl& d = *impl_;

@@ -47,6 +47,7 @@ void Reconstructor::processBlobs(const std::optional<MarkerPrior>& prior, Recons
   out.blobs.resize(cameras);
   out.points.resize(cameras);
   const auto start = Clock::now();
+  for (size_t i = 0; i < cameras; ++i) mask_.removeMasked(static_cast<CameraIndex>(i), out.blobs[i]);
   for (size_t i = 0; i < cameras; ++i) {
     centroids_.clear();
     for (const Blob& blob : out.blobs[i]) centroids_.push_back(blob.centroid_px);

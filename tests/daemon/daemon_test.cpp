@@ -134,7 +134,14 @@ TEST(Daemon, RecordedBlobsReplayToTheSameMessagesBitForBit) {
   const fs::path dir = freshDir("ft_daemon_record");
   DaemonConfig live = offlineConfig(dir / "live.lcmlog");
   live.record_file = (dir / "record.lcmlog").string();
+  live.debug_image_rate_hz = 60.0;
   runDaemon(live);
+  const auto debug_images = readChannel(dir / "live.lcmlog", kDebugImageChannel);
+  ASSERT_GE(debug_images.size(), 2u);
+  debug_image_t image;
+  ASSERT_GT(image.decode(debug_images.front().data(), 0, static_cast<int>(debug_images.front().size())), 0);
+  EXPECT_EQ(image.width, 1280 / live.debug_image_downsample);
+  EXPECT_EQ(image.height, 1024 / live.debug_image_downsample);
 
   DaemonConfig again;
   again.source = "blobs:" + live.record_file;

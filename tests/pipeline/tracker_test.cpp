@@ -113,3 +113,51 @@ TEST(Tracker, BlobsReplayGivesBitIdenticalOutputs) {
 
 }  // namespace
 }  // namespace fingertrack
+
+namespace fingertrack {
+namespace {
+
+// The daemon's static-reflection mask: blobs inside its circles never reach the matcher, on the
+// image path and the recorded-blobs path alike; everything else is untouched.
+TEST(Tracker, StaticMaskRemovesExactlyTheMaskedBlobs) {
+  sim::ScenarioSpec spec = sim::scenarioByName("clutter20");
+  spec.frames = 3;
+  const GloveModel glove;
+  sim::Simulator simulator(sim::makeRig(), glove, spec);
+  ASSERT_FALSE(simulator.staticReflections().empty());
+  std::vector<Image> images;
+  std::vector<ImageView> views;
+  sim::FrameTruth truth;
+  simulator.render(1, images, truth);
+  for (const Image& image : images) views.push_back(image.view());
+
+  Tracker plain(simulator.rig(), glove);
+  const std::vector<std::vector<Blob>> all = plain.process(truth.t_ns, views).reconstruction.blobs;
+  StaticMask mask(simulator.rig().cameraCount());
+  std::vector<std::size_t> expected(all.size());
+  for (CameraIndex c = 0; c < simulator.rig().cameraCount(); ++c) {
+    for (const Vec3& reflection : simulator.staticReflections())
+      if (const auto pixel = simulator.rig().project(c, reflection)) mask.add(c, {*pixel, 4.0});
+    for (const Blob& blob : all[static_cast<std::size_t>(c)])
+      expected[static_cast<std::size_t>(c)] += mask.masked(c, blob.centroid_px) ? 0 : 1;
+  }
+  Tracker masked(simulator.rig(), glove);
+  masked.setStaticMask(mask);
+  const TrackStep& from_images = masked.process(truth.t_ns, views);
+  Tracker masked_blobs(simulator.rig(), glove);
+  masked_blobs.setStaticMask(mask);
+  const TrackStep& from_blobs = masked_blobs.processBlobs(truth.t_ns, all);
+  std::size_t removed = 0;
+  for (std::size_t c = 0; c < all.size(); ++c) {
+    EXPECT_EQ(from_images.reconstruction.blobs[c].size(), expected[c]);
+    EXPECT_EQ(from_blobs.reconstruction.blobs[c].size(), expected[c]);
+    for (const Blob& blob : from_images.reconstruction.blobs[c])
+      EXPECT_FALSE(mask.masked(static_cast<CameraIndex>(c), blob.centroid_px));
+    removed += all[c].size() - expected[c];
+  }
+  EXPECT_GE(removed, 4u) << "the static reflections in view should have been removed";
+  EXPECT_TRUE(from_images.reconstruction.chain.full());
+}
+
+}  // namespace
+}  // namespace fingertrack

@@ -19,8 +19,10 @@
 namespace {
 
 std::atomic<bool> g_stop{false};
+std::atomic<bool> g_learn_mask{false};
 
 extern "C" void onSignal(int) { g_stop.store(true); }
+extern "C" void onMaskRequest(int) { g_learn_mask.store(true); }
 
 void installSignalHandlers() {
   struct sigaction action {};
@@ -28,6 +30,10 @@ void installSignalHandlers() {
   sigemptyset(&action.sa_mask);
   sigaction(SIGINT, &action, nullptr);
   sigaction(SIGTERM, &action, nullptr);
+  struct sigaction mask_action {};
+  mask_action.sa_handler = onMaskRequest;
+  sigemptyset(&mask_action.sa_mask);
+  sigaction(SIGUSR1, &mask_action, nullptr);
 }
 
 }  // namespace
@@ -84,6 +90,7 @@ int main(int argc, char** argv) {
 
     Daemon daemon(config);
     spdlog::info("source {}; publishing to {}", daemon.describeSource(), config.lcm_url);
+    daemon.watchMaskRequests(g_learn_mask);
     installSignalHandlers();
     const bool live_status = !quiet && isatty(STDOUT_FILENO) != 0;
     const DaemonExit exit = daemon.run(g_stop, live_status);

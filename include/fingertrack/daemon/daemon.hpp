@@ -58,6 +58,10 @@ class Daemon {
   /// Safe to call while run() runs in another thread.
   DaemonStats stats() const;
 
+  /// While run() runs, setting `flag` (e.g. from a SIGUSR1 handler) starts learning the static
+  /// reflections again for pipeline.mask_learn_s (1 s when that is 0); run() clears it.
+  void watchMaskRequests(std::atomic<bool>& flag);
+
   /// What the source resolved to, for the start-up log: "replay:DIR (2 cameras, offline)".
   std::string describeSource() const;
 

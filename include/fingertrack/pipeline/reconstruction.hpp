@@ -13,6 +13,7 @@
 #include "fingertrack/model/glove.hpp"
 #include "fingertrack/stereo/epipolar.hpp"
 #include "fingertrack/vision/segmentation.hpp"
+#include "fingertrack/vision/static_mask.hpp"
 
 namespace fingertrack {
 
@@ -56,6 +57,11 @@ class Reconstructor {
   /// Runs only the chain matcher again on out's candidates, with another prior. Never throws.
   void rematch(const std::optional<MarkerPrior>& prior, Reconstruction& out);
 
+  /// Blobs inside the mask's circles (static reflections) are dropped before candidates are
+  /// formed, on both paths. An empty mask (the default) drops nothing.
+  void setStaticMask(StaticMask mask) { mask_ = std::move(mask); }
+  const StaticMask& staticMask() const { return mask_; }
+
   const Rig& rig() const { return rig_; }
   const GloveModel& glove() const { return glove_; }
   const ReconstructionOptions& options() const { return options_; }
@@ -67,6 +73,7 @@ class Reconstructor {
   std::vector<SegmentScratch> segment_scratch_;
   std::vector<Vec2> centroids_;
   MatcherScratch matcher_scratch_;
+  StaticMask mask_;
 };
 
 }  // namespace fingertrack

@@ -46,6 +46,10 @@ class Tracker {
   /// run replays through here to the same outputs bit for bit. Never throws.
   const TrackStep& processBlobs(TimeNs t, std::span<const std::vector<Blob>> blobs);
 
+  /// Static reflections to ignore from the next step on (Reconstructor::setStaticMask).
+  void setStaticMask(StaticMask mask) { reconstructor_.setStaticMask(std::move(mask)); }
+  const StaticMask& staticMask() const { return reconstructor_.staticMask(); }
+
   const FingerFilter& filter() const { return filter_; }
   /// Times the filter was restarted because it rejected markers of a full chain.
   std::int64_t restartsOnDisagreement() const { return restarts_on_disagreement_; }
