@@ -1,5 +1,5 @@
 #pragma once
-// The seam between hardware and tracking (docs/daemon.md, "Sources"). V4L2, Aravis, the
+// The seam between hardware and tracking (docs/fingertrackd.md, "Sources"). V4L2, Aravis, the
 // simulated rig and the replay directory are peers behind FrameSource; everything after it
 // (stereo pairing, tracking, publishing) is the same for all of them.
 //
