@@ -107,16 +107,18 @@ class NotifySocket:
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self.sock.bind(self.path)
         self.messages = []  # (time.monotonic(), "KEY=value")
+        self.wall_messages = []  # (time.time(), "KEY=value"), to compare with LCM log times
 
     def receive(self, timeout_s):
         readable, _, _ = select.select([self.sock], [], [], timeout_s)
         if not readable:
             return False
         data = self.sock.recv(4096).decode()
-        now = time.monotonic()
+        now, wall = time.monotonic(), time.time()
         for line in data.split("\n"):
             if line:
                 self.messages.append((now, line))
+                self.wall_messages.append((wall, line))
         return True
 
     def wait_for(self, predicate, process, limit_s):
@@ -167,7 +169,7 @@ def read_event_log(path):
     while offset < len(data):
         if len(data) - offset < header.size:
             return events, "a truncated event header at byte %d" % offset
-        sync, _, _, channel_length, data_length = header.unpack_from(data, offset)
+        sync, _, utime, channel_length, data_length = header.unpack_from(data, offset)
         if sync != 0xEDA1DA01:
             return events, "no sync word at byte %d" % offset
         start = offset + header.size
@@ -175,7 +177,7 @@ def read_event_log(path):
         if end > len(data):
             return events, "a truncated event at byte %d" % offset
         channel = data[start:start + channel_length].decode()
-        events.append((channel, data[start + channel_length:end]))
+        events.append((channel, data[start + channel_length:end], utime))
         offset = end
     return events, None
 
@@ -189,7 +191,7 @@ def decode_events(path, label):
     events, damage = read_event_log(path)
     check(damage is None, "%s: complete to its last byte (%s)" % (label, damage or "%d events" % len(events)))
     decoded, undecodable = [], []
-    for channel, payload in events:
+    for channel, payload, _ in events:
         try:
             decoded.append((channel, types[channel].decode(payload)))
         except (KeyError, ValueError, struct.error) as error:
@@ -293,11 +295,13 @@ def render_replay_with_gap(sim, directory, before, after, spacing_ns, gap_ns):
 def test_notify(args):
     work = tempfile.mkdtemp(prefix="notify_")
     replay = os.path.join(work, "replay")
-    before, after, spacing_ns, gap_ns = 20, 20, 50_000_000, 3_000_000_000
+    # Frames far enough apart that even a slow machine tracks each before the next is due, so
+    # the replay really waits the whole gap; every frame then feeds the watchdog.
+    before, after, spacing_ns, gap_ns = 4, 4, 400_000_000, 3_000_000_000
     render_replay_with_gap(args.sim, replay, before, after, spacing_ns, gap_ns)
     notify = NotifySocket(work)
     log = os.path.join(work, "out.lcmlog")
-    watchdog_usec = 200_000  # fed every 100 ms while frames flow
+    watchdog_usec = 200_000  # fed at most every 100 ms while frames flow
     process = run_daemon(args.daemon, ["--source", "replay:" + replay, "--rate", "1",
                                        "--lcm-url", "file://%s?mode=w" % log], notify, watchdog_usec)
     code = finish(process, notify, 60)
@@ -308,18 +312,28 @@ def test_notify(args):
     check(len(statuses) >= 2 and all(" sets" in m and "fps" in m for m in statuses),
           "STATUS= lines carry the live status (%d, last %r)" % (len(statuses), statuses[-1:]))
     check(bool(messages) and messages[-1] == "STOPPING=1", "STOPPING=1 is the last message (%s)" % messages[-1:])
-    feeds = [t for t, m in notify.messages if m == "WATCHDOG=1"]
-    check(len(feeds) >= 4, "WATCHDOG=1 is sent while frames flow (%d times)" % len(feeds))
-    if len(feeds) >= 2:
-        intervals = [b - a for a, b in zip(feeds, feeds[1:])]
-        longest = max(intervals)
-        k = intervals.index(longest)
-        # The replay sleeps 3 s before the frame after the gap; no feed can come in between.
-        check(longest >= 2.0, "no WATCHDOG=1 while the replay has no frames (longest silence %.2f s)" % longest)
-        check(k + 1 >= 2 and len(feeds) - (k + 1) >= 2,
-              "the watchdog is fed before and after the gap (%d, %d)" % (k + 1, len(feeds) - k - 1))
-    poses = count(decode_events(log, "the LCM log"), "FINGERTRACK_POSE")
-    check(poses == before + after, "every frame before and after the gap was tracked (%d poses)" % poses)
+
+    # When the poses were written (the log's event times, host wall clock) against when the
+    # feeds arrived.
+    events, damage = read_event_log(log)
+    check(damage is None, "the LCM log is complete (%s)" % damage)
+    pose_times = [utime * 1e-6 for channel, _, utime in events if channel == "FINGERTRACK_POSE"]
+    check(len(pose_times) == before + after, "every frame before and after the gap was tracked (%d poses)"
+          % len(pose_times))
+    feeds = [t for t, m in notify.wall_messages if m == "WATCHDOG=1"]
+    if len(pose_times) == before + after:
+        gap_start, gap_end = pose_times[before - 1], pose_times[before]
+        check(gap_end - gap_start >= 2.0, "the daemon waited for the frame after the gap (%.2f s)"
+              % (gap_end - gap_start))
+        # The last frame before the gap is fed just after its pose is written; allow for that.
+        during = [t for t in feeds if gap_start + 0.25 < t < gap_end]
+        check(not during, "no WATCHDOG=1 while no frames flow (%d in the %.2f s gap)"
+              % (len(during), gap_end - gap_start))
+        fed_before = [t for t in feeds if t <= gap_start + 0.25]
+        fed_after = [t for t in feeds if t >= gap_end]
+        check(len(fed_before) >= 2 and len(fed_after) >= 2,
+              "WATCHDOG=1 while frames flow, before and after the gap (%d, %d)"
+              % (len(fed_before), len(fed_after)))
     notify.close()
     shutil.rmtree(work)
 
@@ -338,7 +352,9 @@ def test_signal(args):
     notify.wait_for(lambda m: False, process, 2.5)
     check(process.poll() is None, "the endless sim source is still running before SIG%s" % args.signal)
     process.send_signal(signum)
-    code = finish(process, notify, 10)
+    signalled = time.monotonic()
+    code = finish(process, notify, 10)  # a hang detector, not a speed requirement
+    print("     exited %.2f s after SIG%s" % (time.monotonic() - signalled, args.signal))
     check(code == 0, "SIG%s: fingertrackd exits 0 (%d)" % (args.signal, code))
     messages = [m for _, m in notify.messages]
     check(bool(messages) and messages[-1] == "STOPPING=1", "STOPPING=1 is the last message")
@@ -358,6 +374,15 @@ def test_signal(args):
           "--record log: the blobs of every tracked set")
     check(count(recorded, "FINGERTRACK_POSE") == count(published, "FINGERTRACK_POSE"),
           "both logs hold the same poses")
+    # LCM's own reader plays the record to its end: lcm-logplayer into a log of its own.
+    copy = os.path.join(work, "played.lcmlog")
+    played = subprocess.run(["lcm-logplayer", "--speed=1000", "--lcm-url=file://%s?mode=w" % copy, record],
+                            capture_output=True, text=True, timeout=60)
+    original, _ = read_event_log(record)
+    replayed, _ = read_event_log(copy) if os.path.exists(copy) else ([], None)
+    check(played.returncode == 0 and [e[:2] for e in replayed] == [e[:2] for e in original],
+          "lcm-logplayer plays every recorded event (%d of %d) %s"
+          % (len(replayed), len(original), played.stderr.strip()[:200]))
     notify.close()
     shutil.rmtree(work)
 
