@@ -13,30 +13,7 @@
 
 #include "filter_test_support.hpp"
 
-// Counts heap allocations of the whole process while armed (glibc: the real allocator is
-// __libc_malloc). Eigen and operator new both end up here. AddressSanitizer owns malloc itself,
-// so under it the counter is not installed and the allocation test says it cannot run.
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-#if !defined(__SANITIZE_ADDRESS__)
-extern "C" void* __libc_malloc(size_t size);
-extern "C" void* __libc_calloc(size_t count, size_t size);
-extern "C" void* __libc_realloc(void* pointer, size_t size);
-extern "C" void* malloc(size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-  return __libc_malloc(size);
-}
-extern "C" void* calloc(size_t count, size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-  return __libc_calloc(count, size);
-}
-extern "C" void* realloc(void* pointer, size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-  return __libc_realloc(pointer, size);
-}
-#endif
+#include "../support/malloc_counter.hpp"
 
 namespace fingertrack {
 namespace {

@@ -9,30 +9,7 @@
 #include "fingertrack/publish/step_publisher.hpp"
 #include "publish_test_support.hpp"
 
-// Counts heap allocations of the whole process while armed (glibc: the real allocator is
-// __libc_malloc), as tests/filter/robustness_test.cpp does. AddressSanitizer owns malloc itself,
-// so under it the counter is not installed and the test says it cannot run.
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-#if !defined(__SANITIZE_ADDRESS__)
-extern "C" void* __libc_malloc(size_t size);
-extern "C" void* __libc_calloc(size_t count, size_t size);
-extern "C" void* __libc_realloc(void* pointer, size_t size);
-extern "C" void* malloc(size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-  return __libc_malloc(size);
-}
-extern "C" void* calloc(size_t count, size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-  return __libc_calloc(count, size);
-}
-extern "C" void* realloc(void* pointer, size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-  return __libc_realloc(pointer, size);
-}
-#endif
+#include "../support/malloc_counter.hpp"
 
 namespace fingertrack {
 namespace {
