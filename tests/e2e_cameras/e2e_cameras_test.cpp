@@ -1,0 +1,468 @@
+// The real fingertrackd against live sources, end to end: two arv-fake-gv-camera-0.8 processes
+// (GigE Vision over loopback) and the V4L2 device model served to the daemon by the LD_PRELOAD
+// shim. What the daemon wrote (--lcm-url file://…) is decoded with the generated types and
+// checked against what the cameras did. ctest runs this binary under tests/publish/netns_run.sh,
+// so every test has a private network namespace; 127.0.0.2 is added to its lo here.
+#include <fcntl.h>
+#include <lcm/eventlog.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "fingertrack/aravis/aravis_source.hpp"
+#include "fingertrack/camera/rig.hpp"
+#include "fingertrack/pose_t.hpp"
+#include "fingertrack/publish/messages.hpp"
+#include "fingertrack/sim/sim_rig.hpp"
+#include "fingertrack/status_t.hpp"
+
+namespace fingertrack {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+fs::path freshDir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() /
+                       (name + "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name() +
+                        "_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+std::string readText(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+/// A child process with its output in a file; killed by the kernel if the test dies.
+class Child {
+ public:
+  Child(const std::vector<std::string>& argv, const fs::path& output,
+        const std::map<std::string, std::string>& env = {}) {
+    pid_ = fork();
+    if (pid_ != 0) return;
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
+    const int fd = open(output.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, STDOUT_FILENO);
+    dup2(fd, STDERR_FILENO);
+    for (const auto& [name, value] : env) setenv(name.c_str(), value.c_str(), 1);
+    std::vector<char*> args;
+    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    execvp(args[0], args.data());
+    std::fprintf(stderr, "cannot run %s: %s\n", args[0], std::strerror(errno));
+    std::_Exit(127);
+  }
+  ~Child() { kill(SIGKILL); }
+  Child(const Child&) = delete;
+  Child& operator=(const Child&) = delete;
+
+  bool running() {
+    if (pid_ <= 0) return false;
+    int status = 0;
+    if (waitpid(pid_, &status, WNOHANG) != pid_) return true;
+    finish(status);
+    return false;
+  }
+  void kill(int signal) {
+    if (!running()) return;
+    ::kill(pid_, signal);
+    if (signal == SIGKILL) {
+      int status = 0;
+      waitpid(pid_, &status, 0);
+      finish(status);
+    }
+  }
+  /// The exit code, or -1 when it did not exit within `timeout` (it is killed then), or
+  /// 128 + signal when a signal ended it.
+  int waitExit(std::chrono::seconds timeout) {
+    const auto deadline = Clock::now() + timeout;
+    while (running() && Clock::now() < deadline) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (running()) {
+      kill(SIGKILL);
+      return -1;
+    }
+    return exit_code_;
+  }
+
+ private:
+  void finish(int status) {
+    exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    pid_ = 0;
+  }
+  pid_t pid_ = 0;
+  int exit_code_ = -1;
+};
+
+/// Waits (the daemon's own pace, not a measurement) until `file` contains `text`.
+bool waitForText(const fs::path& file, const std::string& text, std::chrono::seconds timeout) {
+  const auto deadline = Clock::now() + timeout;
+  while (Clock::now() < deadline) {
+    if (readText(file).find(text) != std::string::npos) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return false;
+}
+
+struct Output {
+  std::vector<status_t> statuses;
+  std::vector<pose_t> poses;
+};
+
+Output readOutput(const fs::path& log_path) {
+  Output out;
+  lcm_eventlog_t* log = lcm_eventlog_create(log_path.c_str(), "r");
+  if (log == nullptr) {
+    ADD_FAILURE() << "cannot read the daemon's LCM log " << log_path;
+    return out;
+  }
+  while (lcm_eventlog_event_t* event = lcm_eventlog_read_next_event(log)) {
+    const std::string channel(event->channel, static_cast<std::size_t>(event->channellen));
+    const int length = static_cast<int>(event->datalen);
+    if (channel == kStatusChannel) {
+      status_t status;
+      EXPECT_EQ(status.decode(event->data, 0, length), length);
+      out.statuses.push_back(status);
+    } else if (channel == kPoseChannel) {
+      pose_t pose;
+      EXPECT_EQ(pose.decode(event->data, 0, length), length);
+      out.poses.push_back(pose);
+    }
+    lcm_eventlog_free_event(event);
+  }
+  lcm_eventlog_destroy(log);
+  return out;
+}
+
+/// A 2-camera calibration for images of the given size (the simulated rig's geometry).
+fs::path writeCalibration(const fs::path& dir, int width_px, int height_px) {
+  sim::SimRigOptions options;
+  options.width_px = width_px;
+  options.height_px = height_px;
+  const fs::path path = dir / "calibration.yaml";
+  saveStereoCalibration(path.string(), sim::makeRig(options));
+  return path;
+}
+
+fs::path writeConfig(const fs::path& dir, const std::string& body) {
+  const fs::path path = dir / "fingertrackd.yaml";
+  std::ofstream(path) << "%YAML:1.0\n---\n" << body;
+  return path;
+}
+
+std::vector<std::string> daemonCommand(const std::string& source, const fs::path& calibration,
+                                       const fs::path& config, const fs::path& lcm_log,
+                                       double seconds) {
+  return {FINGERTRACKD, "--source", source, "--calibration", calibration.string(),
+          "--config", config.string(), "--lcm-url", "file://" + lcm_log.string() + "?mode=w",
+          "--seconds", std::to_string(seconds), "--quiet"};
+}
+
+/// Frames per second of camera c between the first status after `settle_s` and the last one.
+double frameRateHz(const std::vector<status_t>& statuses, int c, double settle_s) {
+  const auto first = std::find_if(statuses.begin(), statuses.end(),
+                                  [&](const status_t& s) { return s.uptime_s >= settle_s; });
+  if (first == statuses.end() || first->uptime_s >= statuses.back().uptime_s) return 0.0;
+  const auto frames = static_cast<double>(statuses.back().frames_received[c] - first->frames_received[c]);
+  return frames / (statuses.back().uptime_s - first->uptime_s);
+}
+
+/// What holds for every run of the daemon: no NaN in any pose, no glove in the test images,
+/// one pose per tracked pair with camera 0's frame numbers in order, pairs no more than the
+/// frames of either camera.
+void expectConsistentRun(const Output& out) {
+  ASSERT_FALSE(out.statuses.empty());
+  const status_t& last = out.statuses.back();
+  ASSERT_EQ(last.camera_count, 2);
+  for (const pose_t& pose : out.poses) {
+    EXPECT_EQ(pose.tracking_state, pose_t::LOST);
+    for (double v : pose.tip_position) EXPECT_TRUE(std::isfinite(v));
+    for (double v : pose.tip_orientation) EXPECT_TRUE(std::isfinite(v));
+    for (const auto& row : pose.tip_position_covariance)
+      for (double v : row) EXPECT_TRUE(std::isfinite(v));
+  }
+  for (std::size_t i = 1; i < out.poses.size(); ++i)
+    EXPECT_GT(out.poses[i].sequence, out.poses[i - 1].sequence) << "pose " << i;
+  for (std::size_t i = 1; i < out.statuses.size(); ++i) {
+    EXPECT_GE(out.statuses[i].pairs_made, out.statuses[i - 1].pairs_made);
+    for (int c = 0; c < 2; ++c)
+      EXPECT_GE(out.statuses[i].frames_received[c], out.statuses[i - 1].frames_received[c]);
+  }
+  EXPECT_LE(last.pairs_made, std::min(last.frames_received[0], last.frames_received[1]));
+  // The last status counts the sets paired before tracking stopped; up to a queue's worth of
+  // them were still waiting and were not tracked.
+  EXPECT_LE(static_cast<std::int64_t>(out.poses.size()), last.pairs_made);
+  EXPECT_GE(static_cast<std::int64_t>(out.poses.size()), last.pairs_made - 4);
+  EXPECT_EQ(last.messages_dropped, 0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Aravis: two fake GigE Vision cameras on 127.0.0.1 and 127.0.0.2.
+
+constexpr const char* kSerials[2] = {"E2E_SERIAL0", "E2E_SERIAL1"};
+constexpr const char* kAddresses[2] = {"127.0.0.1", "127.0.0.2"};
+constexpr int kFakeWidthPx = 320;
+constexpr int kFakeHeightPx = 240;
+/// arv-fake-gv-camera-0.8's AcquisitionFrameRate default, left as it is.
+constexpr double kFakeRateHz = 25.0;
+
+class AravisDaemon : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_NE(std::getenv("FT_NETNS"), nullptr)
+        << "run under tests/publish/netns_run.sh (ctest does): the fake cameras need a private "
+           "network namespace";
+    struct stat own {}, init {};
+    ASSERT_EQ(stat("/proc/self/ns/net", &own), 0);
+    ASSERT_EQ(stat("/proc/1/ns/net", &init), 0);
+    ASSERT_NE(own.st_ino, init.st_ino) << "refusing to add 127.0.0.2 to the host's lo";
+    ASSERT_EQ(std::system("ip addr add 127.0.0.2/8 dev lo 2>/dev/null || ip addr show dev lo | grep -q 127.0.0.2"), 0)
+        << "cannot add 127.0.0.2 to the namespace's lo";
+    dir_ = freshDir("ft_e2e_aravis");
+    for (int i = 0; i < 2; ++i)
+      fakes_[i] = std::make_unique<Child>(
+          std::vector<std::string>{"arv-fake-gv-camera-0.8", "-i", kAddresses[i], "-s", kSerials[i]},
+          dir_ / ("fake" + std::to_string(i) + ".log"));
+    // Discovery, not a sleep: both cameras answer within a few hundred ms.
+    for (int attempt = 0; attempt < 100; ++attempt) {
+      for (int i = 0; i < 2; ++i)
+        ASSERT_TRUE(fakes_[i]->running()) << "arv-fake-gv-camera-0.8 " << kSerials[i] << " exited: "
+                                          << readText(dir_ / ("fake" + std::to_string(i) + ".log"));
+      int found = 0;
+      for (const AravisDeviceInfo& d : discoverAravisDevices())
+        found += d.serial_number == kSerials[0] || d.serial_number == kSerials[1];
+      if (found == 2) break;
+      ASSERT_LT(attempt, 99) << "the fake cameras did not answer Aravis discovery within 10 s";
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    calibration_ = writeCalibration(dir_, kFakeWidthPx, kFakeHeightPx);
+    // The fake cameras wake on multiples of their frame period of the shared host clock, so at
+    // the same rate their frames are in phase up to scheduling jitter; 5 ms (an eighth of the
+    // period) absorbs the jitter of a loaded machine.
+    config_ = writeConfig(dir_, "source:\n  aravis:\n    width_px: " + std::to_string(kFakeWidthPx) +
+                                    "\n    height_px: " + std::to_string(kFakeHeightPx) +
+                                    "\nlcm:\n  status_rate_hz: 5\npipeline:\n  pair_tolerance_ms: 5\n");
+  }
+
+  std::vector<std::string> command(double seconds) const {
+    return daemonCommand(std::string("aravis:") + kSerials[0] + "," + kSerials[1], calibration_,
+                         config_, dir_ / "out.lcmlog", seconds);
+  }
+
+  fs::path dir_, calibration_, config_;
+  std::unique_ptr<Child> fakes_[2];
+};
+
+void expectHealthyAravisRun(const Output& out) {
+  expectConsistentRun(out);
+  if (out.statuses.empty()) return;
+  const status_t& last = out.statuses.back();
+  for (int c = 0; c < 2; ++c) {
+    SCOPED_TRACE("camera " + std::to_string(c));
+    EXPECT_NEAR(frameRateHz(out.statuses, c, 1.0), kFakeRateHz, 0.25 * kFakeRateHz);
+    EXPECT_EQ(last.frames_dropped[c], 0);
+    EXPECT_EQ(last.incomplete[c], 0);
+    EXPECT_EQ(last.missing_packets[c], 0);
+  }
+  // Nearly every frame of camera 0 finds its partner: only the first frames (before the
+  // period is known) and a frame in flight at the end may be left over.
+  EXPECT_GE(last.pairs_made, last.frames_received[0] - 5);
+  EXPECT_LE(last.pairs_unpaired, 10);
+  EXPECT_FALSE(last.desync);
+}
+
+TEST_F(AravisDaemon, TracksBothFakeCamerasAndExitsZeroAfterSeconds) {
+  Child daemon(command(6.0), dir_ / "daemon.log");
+  ASSERT_EQ(daemon.waitExit(std::chrono::seconds(30)), 0) << readText(dir_ / "daemon.log");
+  const Output out = readOutput(dir_ / "out.lcmlog");
+  expectHealthyAravisRun(out);
+  ASSERT_FALSE(out.statuses.empty());
+  const status_t& last = out.statuses.back();
+  EXPECT_GE(last.uptime_s, 6.0);
+  // 6 s at 25 Hz, less the start of acquisition.
+  EXPECT_GE(last.pairs_made, 100);
+  std::printf("aravis: %lld + %lld frames, %lld pairs, %zu poses, %lld unpaired, skew %lld us, "
+              "rates %.1f / %.1f Hz in %.1f s\n",
+              static_cast<long long>(last.frames_received[0]), static_cast<long long>(last.frames_received[1]),
+              static_cast<long long>(last.pairs_made), out.poses.size(),
+              static_cast<long long>(last.pairs_unpaired), static_cast<long long>(last.skew_us),
+              frameRateHz(out.statuses, 0, 1.0), frameRateHz(out.statuses, 1, 1.0), last.uptime_s);
+}
+
+TEST_F(AravisDaemon, SigtermMidRunExitsZeroWithAReadableLog) {
+  Child daemon(command(0.0), dir_ / "daemon.log");
+  // Running until the signal: wait for tracking to be under way, then stop it.
+  ASSERT_TRUE(waitForText(dir_ / "daemon.log", "source aravis:", std::chrono::seconds(20)))
+      << readText(dir_ / "daemon.log");
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  ASSERT_TRUE(daemon.running()) << readText(dir_ / "daemon.log");
+  daemon.kill(SIGTERM);
+  ASSERT_EQ(daemon.waitExit(std::chrono::seconds(20)), 0) << readText(dir_ / "daemon.log");
+  EXPECT_NE(readText(dir_ / "daemon.log").find("stopped: clean"), std::string::npos);
+  const Output out = readOutput(dir_ / "out.lcmlog");
+  expectHealthyAravisRun(out);
+  ASSERT_FALSE(out.statuses.empty());
+  EXPECT_GT(out.statuses.back().pairs_made, 25);
+}
+
+TEST_F(AravisDaemon, LosingOneCameraKeepsItRunningAndLosingBothExitsOne) {
+  Child daemon(command(0.0), dir_ / "daemon.log");
+  ASSERT_TRUE(waitForText(dir_ / "daemon.log", "source aravis:", std::chrono::seconds(20)))
+      << readText(dir_ / "daemon.log");
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  fakes_[1]->kill(SIGKILL);
+  // Aravis notices a vanished GigE camera when its heartbeat goes unanswered.
+  ASSERT_TRUE(waitForText(dir_ / "daemon.log", "camera 1 (", std::chrono::seconds(30)))
+      << readText(dir_ / "daemon.log");
+  EXPECT_NE(readText(dir_ / "daemon.log").find("device lost"), std::string::npos);
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  ASSERT_TRUE(daemon.running()) << "one camera lost must not stop the daemon\n" << readText(dir_ / "daemon.log");
+  fakes_[0]->kill(SIGKILL);
+  ASSERT_EQ(daemon.waitExit(std::chrono::seconds(30)), 1) << readText(dir_ / "daemon.log");
+  EXPECT_NE(readText(dir_ / "daemon.log").find("every camera was lost"), std::string::npos);
+
+  const Output out = readOutput(dir_ / "out.lcmlog");
+  expectConsistentRun(out);
+  ASSERT_GE(out.statuses.size(), 10u);
+  // From the loss of camera 1 on, its count stands still, camera 0's goes on, and no pair forms.
+  const status_t& last = out.statuses.back();
+  const auto lost = std::find_if(out.statuses.begin(), out.statuses.end(), [&](const status_t& s) {
+    return s.frames_received[1] == last.frames_received[1];
+  });
+  ASSERT_NE(lost, out.statuses.end());
+  EXPECT_GT(lost->frames_received[1], 25);
+  EXPECT_GT(last.frames_received[0], lost->frames_received[0] + 25)
+      << "camera 0 kept delivering while camera 1 was gone";
+  EXPECT_LE(last.pairs_made, lost->pairs_made + 1);
+  EXPECT_GT(last.pairs_unpaired, lost->pairs_unpaired + 20);
+  std::printf("aravis loss: camera 1 stopped at %lld frames (%.1f s), camera 0 at %lld; pairs %lld, "
+              "unpaired %lld\n",
+              static_cast<long long>(last.frames_received[1]), lost->uptime_s,
+              static_cast<long long>(last.frames_received[0]), static_cast<long long>(last.pairs_made),
+              static_cast<long long>(last.pairs_unpaired));
+}
+
+// ---------------------------------------------------------------------------------------------
+// V4L2: the device model behind /dev/video-ftmodel0 and 1, served by libftmodel_preload.so.
+
+constexpr int kModelWidthPx = 160;
+constexpr int kModelHeightPx = 120;
+constexpr int kModelIntervalUs = 20'000;
+constexpr double kModelRateHz = 1e6 / kModelIntervalUs;
+const std::string kV4l2Source = "v4l2:/dev/video-ftmodel0,/dev/video-ftmodel1";
+
+class V4l2Daemon : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_TRUE(fs::exists(FTMODEL_PRELOAD)) << FTMODEL_PRELOAD;
+    ASSERT_TRUE(fs::exists(DQBUF_ENODEV_PRELOAD)) << DQBUF_ENODEV_PRELOAD;
+    dir_ = freshDir("ft_e2e_v4l2");
+    calibration_ = writeCalibration(dir_, kModelWidthPx, kModelHeightPx);
+    // Both devices count frames from their own STREAMON, which the backend issues one device
+    // after the other: their timestamps differ by that setup time, well inside 5 ms.
+    config_ = writeConfig(dir_, "lcm:\n  status_rate_hz: 5\npipeline:\n  pair_tolerance_ms: 5\n");
+  }
+
+  std::map<std::string, std::string> environment(const std::string& preload) const {
+    return {{"LD_PRELOAD", preload},
+            {"FTMODEL_WIDTH", std::to_string(kModelWidthPx)},
+            {"FTMODEL_HEIGHT", std::to_string(kModelHeightPx)},
+            {"FTMODEL_INTERVAL_US", std::to_string(kModelIntervalUs)}};
+  }
+
+  int run(std::map<std::string, std::string> env, double seconds) {
+    Child daemon(daemonCommand(kV4l2Source, calibration_, config_, dir_ / "out.lcmlog", seconds),
+                 dir_ / "daemon.log", env);
+    return daemon.waitExit(std::chrono::seconds(static_cast<int>(seconds) + 30));
+  }
+
+  fs::path dir_, calibration_, config_;
+};
+
+TEST_F(V4l2Daemon, PairsBothModelDevicesAndCountsTheirSequenceGaps) {
+  auto env = environment(FTMODEL_PRELOAD);
+  // Before the 50th delivered frame of each device, the sequence skips 3 numbers.
+  env["FTMODEL_GAP"] = "50:3";
+  ASSERT_EQ(run(env, 4.0), 0) << readText(dir_ / "daemon.log");
+  const Output out = readOutput(dir_ / "out.lcmlog");
+  expectConsistentRun(out);
+  ASSERT_FALSE(out.statuses.empty());
+  const status_t& last = out.statuses.back();
+  for (int c = 0; c < 2; ++c) {
+    SCOPED_TRACE("camera " + std::to_string(c));
+    EXPECT_EQ(last.frames_dropped[c], 3);
+    EXPECT_EQ(last.incomplete[c], 0);
+    EXPECT_GT(last.frames_received[c], 100);
+    // The model delivers frame k at (k + 1) intervals after STREAMON, never late for good.
+    EXPECT_NEAR(frameRateHz(out.statuses, c, 1.0), kModelRateHz, 0.1 * kModelRateHz);
+  }
+  EXPECT_GE(last.pairs_made, last.frames_received[0] - 5);
+  EXPECT_LE(last.pairs_unpaired, 10);
+  EXPECT_FALSE(last.desync);
+  std::printf("v4l2: %lld + %lld frames, %lld pairs, %zu poses, %lld unpaired, skew %lld us, "
+              "dropped %lld / %lld\n",
+              static_cast<long long>(last.frames_received[0]), static_cast<long long>(last.frames_received[1]),
+              static_cast<long long>(last.pairs_made), out.poses.size(),
+              static_cast<long long>(last.pairs_unpaired), static_cast<long long>(last.skew_us),
+              static_cast<long long>(last.frames_dropped[0]), static_cast<long long>(last.frames_dropped[1]));
+}
+
+TEST_F(V4l2Daemon, UnpluggingOneDeviceKeepsTheDaemonRunningWithoutPairs) {
+  auto env = environment(FTMODEL_PRELOAD);
+  // The shim unplugs /dev/video-ftmodel0 once it delivered 40 frames.
+  env["FTMODEL_UNPLUG_AFTER"] = "40";
+  ASSERT_EQ(run(env, 3.0), 0) << readText(dir_ / "daemon.log");
+  const std::string log = readText(dir_ / "daemon.log");
+  EXPECT_NE(log.find("camera 0 (v4l2:/dev/video-ftmodel0): device lost"), std::string::npos) << log;
+  const Output out = readOutput(dir_ / "out.lcmlog");
+  expectConsistentRun(out);
+  ASSERT_FALSE(out.statuses.empty());
+  const status_t& last = out.statuses.back();
+  EXPECT_EQ(last.frames_received[0], 40);
+  EXPECT_GT(last.frames_received[1], 100);
+  EXPECT_LE(last.pairs_made, 40);
+  EXPECT_GE(last.pairs_made, 35);
+  EXPECT_GE(last.pairs_unpaired, last.frames_received[1] - 40 - 4 - 5);
+}
+
+TEST_F(V4l2Daemon, UnpluggingBothDevicesExitsOne) {
+  auto env = environment(std::string(DQBUF_ENODEV_PRELOAD) + ":" + FTMODEL_PRELOAD);
+  env["FTE2E_DQBUF_ENODEV_AFTER"] = "40";
+  // Long enough that only the loss of the devices can end it.
+  ASSERT_EQ(run(env, 60.0), 1) << readText(dir_ / "daemon.log");
+  const std::string log = readText(dir_ / "daemon.log");
+  EXPECT_NE(log.find("camera 0 (v4l2:/dev/video-ftmodel0): device lost"), std::string::npos) << log;
+  EXPECT_NE(log.find("camera 1 (v4l2:/dev/video-ftmodel1): device lost"), std::string::npos) << log;
+  EXPECT_NE(log.find("every camera was lost"), std::string::npos) << log;
+  const Output out = readOutput(dir_ / "out.lcmlog");
+  expectConsistentRun(out);
+  ASSERT_FALSE(out.statuses.empty());
+  const status_t& last = out.statuses.back();
+  EXPECT_EQ(last.frames_received[0], 40);
+  EXPECT_EQ(last.frames_received[1], 40);
+  EXPECT_LT(last.uptime_s, 30.0);
+}
+
+}  // namespace
+}  // namespace fingertrack
