@@ -55,3 +55,12 @@ if(FT_BUILD_TESTS)
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
 endif()
+
+# ---- install: public headers and configuration (binaries, LCM types and the systemd unit are
+# installed by their own directories; docs/service.md lists what goes where) ----
+include(GNUInstallDirs)
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/include/fingertrack DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+        FILES_MATCHING PATTERN "*.hpp")
+install(FILES ${PROJECT_SOURCE_DIR}/config/fingertrackd.yaml ${PROJECT_SOURCE_DIR}/config/glove.yaml
+        DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/fingertrack)
+# ---- end of install ----

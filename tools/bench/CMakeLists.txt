@@ -11,3 +11,6 @@ if(FT_BUILD_TESTS)
       -DOUT=${CMAKE_CURRENT_BINARY_DIR}/latency_smoke
       -P ${CMAKE_CURRENT_SOURCE_DIR}/latency_smoke.cmake)
 endif()
+
+# Users benchmark the tracker on their own replays without a build tree.
+install(TARGETS fingertrack-bench RUNTIME DESTINATION bin)

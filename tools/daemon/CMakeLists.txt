@@ -11,7 +11,7 @@ install(CODE "
   set(FT_UNIT_SOURCE \"${PROJECT_SOURCE_DIR}/config/fingertrackd.service\")
   set(FT_UNIT_STAGING \"${CMAKE_CURRENT_BINARY_DIR}\")
   set(FT_BINDIR \"${CMAKE_INSTALL_BINDIR}\")
-  set(FT_SYSCONFDIR \"${CMAKE_INSTALL_SYSCONFDIR}/fingertrack\")
+  set(FT_SYSCONFDIR \"${CMAKE_INSTALL_SYSCONFDIR}\")
   set(FT_DOCDIR \"${CMAKE_INSTALL_DOCDIR}\")
   set(FT_UNITDIR \"${FT_SYSTEMD_UNITDIR}\")")
 install(SCRIPT install_unit.cmake)
