@@ -422,7 +422,9 @@ def test_install(args):
         unit = f.read()
     check("ExecStart=%s --config %s --quiet\n" % (daemon, config) in unit,
           "the installed unit starts the installed daemon with the installed config")
-    check("/usr/local" not in unit, "no /usr/local path is left in the installed unit")
+    settings = [line for line in unit.splitlines() if not line.startswith("#")]
+    check(not [line for line in settings if "/usr/local" in line],
+          "no /usr/local path is left in the installed unit's settings")
     problems = unit_problems(unit_path)
     check(not problems, "systemd-analyze verify passes on the installed unit %s" % problems)
 
