@@ -1,8 +1,9 @@
 // fingertrack-bench: the one place numbers come from. Runs the simulator in-process over named
-// scenarios and reports accuracy and stage timings as a table (people) or JSON (machines).
+// scenarios and reports accuracy and stage timings (`accuracy`), and the daemon's latency in real
+// time (`latency`), as a table (people), JSON (machines) or docs/benchmarks.md sections.
 #include <fstream>
 #include <iostream>
-#include <sstream>
+#include <system_error>
 #include <thread>
 
 #include <sys/utsname.h>
@@ -10,7 +11,10 @@
 #include <CLI/CLI.hpp>
 
 #include "fingertrack/core/input_error.hpp"
+#include "benchmarks_doc.hpp"
+#include "fingertrack/daemon/private_netns.hpp"
 #include "fingertrack/evaluation/accuracy.hpp"
+#include "latency.hpp"
 
 namespace {
 
@@ -40,8 +44,13 @@ void writeFile(const std::string& path, const std::string& text) {
   if (!out) throw InputError(path, "", "", "cannot be written");
 }
 
-int runAccuracyCommand(const std::vector<std::string>& names, int frames, int nees_runs,
-                       const std::string& json, const std::string& markdown) {
+struct AccuracyReport {
+  std::vector<evaluation::AccuracyResult> results;
+  std::string table;
+  std::string tracking;
+};
+
+AccuracyReport runAccuracyRuns(const std::vector<std::string>& names, int frames, int nees_runs) {
   std::vector<evaluation::AccuracyRun> runs;
   for (evaluation::AccuracyRun& run : evaluation::defaultAccuracyRuns()) {
     if (names.empty() || std::find(names.begin(), names.end(), run.name) != names.end()) {
@@ -57,47 +66,88 @@ int runAccuracyCommand(const std::vector<std::string>& names, int frames, int ne
       throw InputError("command line", "--scenario", name, "must be one of " + all);
     }
   }
-  std::vector<evaluation::AccuracyResult> results;
+  AccuracyReport report;
   for (const evaluation::AccuracyRun& run : runs) {
     std::cerr << "running " << run.name << " ..." << std::flush;
-    results.push_back(evaluation::runAccuracy(run));
-    std::cerr << " " << results.back().frames << " frames\n";
+    report.results.push_back(evaluation::runAccuracy(run));
+    std::cerr << " " << report.results.back().frames << " frames\n";
   }
   if (nees_runs > 0) {
     std::cerr << "running NEES over " << nees_runs << " seeded runs of slow ..." << std::flush;
-    results.push_back(evaluation::runNees("slow", nees_runs, kNeesFramesPerRun));
+    report.results.push_back(evaluation::runNees("slow", nees_runs, kNeesFramesPerRun));
     std::cerr << " done\n";
   }
+  report.table = evaluation::accuracyTable(report.results);
+  report.tracking = evaluation::trackingTable(report.results);
+  std::cout << report.table << "\n" << report.tracking;
+  return report;
+}
+
+std::vector<bench::DocSection> accuracySections(const AccuracyReport& report) {
+  return {{"Reconstruction accuracy (simulated rig, ground truth)",
+           "Raw reconstruction only: segmentation, epipolar candidates, triangulation and the chain\n"
+           "matcher, no filter. `eligible` counts frames with all four markers visible in both views;\n"
+           "`full chain` is the fraction of those with the chain identified; `swaps` counts frames\n"
+           "with an identified marker more than 5 mm from its own true marker. `slow_glove_error`\n"
+           "gives the tracker link lengths 0.5 mm off; `slow_calibration_error` a calibration with\n"
+           "0.2 % focal and 0.05° rotation error. Timings are per stereo pair on one core.\n\n" +
+               report.table},
+          {"Tracking (issue 3)",
+           "The tracker on the same frames: the filter's prediction is the matcher's prior, markers\n"
+           "the chain misses are looked for as single-camera blobs near their predicted pixels, the\n"
+           "EKF is updated and the grab gesture read from its flexion. `tip` is the fingertip hot spot\n"
+           "of every published pose (tracking or predicting); `raw tip` the same point from the raw\n"
+           "full chain without prior or filter. `tracked` = frames published as tracking with the tip\n"
+           "within 5 mm, over all frames. Roll only counts frames with α + β ≥ 20°. Grab truth is the\n"
+           "script's gesture timeline: a GRAB is dated at the middle of the scripted bend, a RELEASE at\n"
+           "the middle of the stretch; latency = detection − that instant (negative: early).\n\n" +
+               report.tracking}};
+}
+
+bench::LatencyResult runLatencyRun(const bench::LatencyOptions& options) {
+  const bench::LatencyResult result = bench::runLatency(options);
+  std::cout << bench::latencyTable(result);
+  return result;
+}
+
+bench::DocSection latencySection(const bench::LatencyResult& result) {
+  return {"Latency (issue 4)", bench::latencyMarkdown(result)};
+}
+
+struct Outputs {
+  std::string json;
+  std::string markdown;
+};
+
+int runAccuracyCommand(const std::vector<std::string>& names, int frames, int nees_runs, const Outputs& out) {
+  const AccuracyReport report = runAccuracyRuns(names, frames, nees_runs);
   const std::string machine = machineDescription();
-  const std::string table = evaluation::accuracyTable(results);
-  const std::string tracking = evaluation::trackingTable(results);
-  std::cout << table << "\n" << tracking;
-  if (!json.empty()) writeFile(json, evaluation::accuracyJson(results, machine));
-  if (!markdown.empty()) {
-    std::ostringstream doc;
-    doc << "# Benchmarks\n\n"
-        << "Generated by `fingertrack-bench accuracy --markdown docs/benchmarks.md` (see the README);\n"
-        << "do not edit by hand.\n\n"
-        << "Machine: " << machine << ".\n\n"
-        << "## Reconstruction accuracy (simulated rig, ground truth)\n\n"
-        << "Raw reconstruction only: segmentation, epipolar candidates, triangulation and the chain\n"
-        << "matcher, no filter. `eligible` counts frames with all four markers visible in both views;\n"
-        << "`full chain` is the fraction of those with the chain identified; `swaps` counts frames\n"
-        << "with an identified marker more than 5 mm from its own true marker. `slow_glove_error`\n"
-        << "gives the tracker link lengths 0.5 mm off; `slow_calibration_error` a calibration with\n"
-        << "0.2 % focal and 0.05° rotation error. Timings are per stereo pair on one core.\n\n"
-        << table
-        << "\n## Tracking (issue 3)\n\n"
-        << "The tracker on the same frames: the filter's prediction is the matcher's prior, markers\n"
-        << "the chain misses are looked for as single-camera blobs near their predicted pixels, the\n"
-        << "EKF is updated and the grab gesture read from its flexion. `tip` is the fingertip hot spot\n"
-        << "of every published pose (tracking or predicting); `raw tip` the same point from the raw\n"
-        << "full chain without prior or filter. `tracked` = frames published as tracking with the tip\n"
-        << "within 5 mm, over all frames. Roll only counts frames with α + β ≥ 20°. Grab truth is the\n"
-        << "script's gesture timeline: a GRAB is dated at the middle of the scripted bend, a RELEASE at\n"
-        << "the middle of the stretch; latency = detection − that instant (negative: early).\n\n"
-        << tracking;
-    writeFile(markdown, doc.str());
+  if (!out.json.empty()) writeFile(out.json, evaluation::accuracyJson(report.results, machine));
+  if (!out.markdown.empty()) bench::writeBenchmarksDoc(out.markdown, machine, accuracySections(report));
+  return 0;
+}
+
+int runLatencyCommand(const bench::LatencyOptions& options, const Outputs& out) {
+  const bench::LatencyResult result = runLatencyRun(options);
+  const std::string machine = machineDescription();
+  if (!out.json.empty()) writeFile(out.json, bench::latencyJson(result, machine));
+  if (!out.markdown.empty()) bench::writeBenchmarksDoc(out.markdown, machine, {latencySection(result)});
+  return 0;
+}
+
+int runAllCommand(const std::vector<std::string>& names, int frames, int nees_runs,
+                  const bench::LatencyOptions& options, const Outputs& out) {
+  const AccuracyReport report = runAccuracyRuns(names, frames, nees_runs);
+  std::cout << "\n";
+  const bench::LatencyResult latency = runLatencyRun(options);
+  const std::string machine = machineDescription();
+  if (!out.json.empty())
+    writeFile(out.json, "{\n\"accuracy\": " + evaluation::accuracyJson(report.results, machine) +
+                            ",\n\"latency\": " + bench::latencyJson(latency, machine) + "}\n");
+  if (!out.markdown.empty()) {
+    std::vector<bench::DocSection> sections = accuracySections(report);
+    sections.push_back(latencySection(latency));
+    bench::writeBenchmarksDoc(out.markdown, machine, sections);
   }
   return 0;
 }
@@ -105,21 +155,48 @@ int runAccuracyCommand(const std::vector<std::string>& names, int frames, int ne
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"fingertrack-bench: accuracy and timing of fingertrack on the simulated rig"};
+  CLI::App app{"fingertrack-bench: accuracy, timing and latency of fingertrack on the simulated rig"};
   app.require_subcommand(0, 1);
   std::vector<std::string> names;
   int frames = 0;
   int nees_runs = 50;
-  std::string json, markdown;
+  Outputs out;
+  bench::LatencyOptions latency_options;
+  bool host_network = false;
   CLI::App* accuracy = app.add_subcommand("accuracy", "reconstruction accuracy per scenario (default)");
-  for (CLI::App* command : {static_cast<CLI::App*>(&app), accuracy}) {
+  CLI::App* latency = app.add_subcommand(
+      "latency", "the daemon in real time on pre-rendered frames: pair complete -> lcm_publish returned");
+  CLI::App* all = app.add_subcommand("all", "accuracy, then latency (what docs/benchmarks.md holds)");
+  for (CLI::App* command : {static_cast<CLI::App*>(&app), accuracy, latency, all}) {
+    command->add_option("--json", out.json, "write the results as JSON to this file");
+    command->add_option("--markdown", out.markdown,
+                        "write this command's sections of docs/benchmarks.md-style Markdown into this "
+                        "file (other sections are kept)");
+  }
+  for (CLI::App* command : {static_cast<CLI::App*>(&app), accuracy, all}) {
     command->add_option("--scenario", names, "scenario to run (repeatable; default: all)");
     command->add_option("--frames", frames, "frames per scenario (default: each scenario's own)")
         ->check(CLI::Range(0, 10'000'000));
     command->add_option("--nees-runs", nees_runs, "seeded runs of slow for the NEES (0: skip)")
         ->check(CLI::Range(0, 10'000));
-    command->add_option("--json", json, "write the results as JSON to this file");
-    command->add_option("--markdown", markdown, "write docs/benchmarks.md-style Markdown to this file");
+  }
+  for (CLI::App* command : {latency, all}) {
+    command->add_option(command == all ? "--latency-scenario" : "--scenario", latency_options.scenario,
+                        "the sim scenario the daemon tracks")
+        ->capture_default_str();
+    command->add_option("--seconds", latency_options.seconds, "length of the daemon run, seconds")
+        ->capture_default_str();
+    command->add_option("--baseline-seconds", latency_options.baseline_seconds,
+                        "length of the tracker-free baseline run (0: none), seconds")
+        ->capture_default_str();
+    command->add_option("--fps", latency_options.fps_hz, "frame rate, Hz")->capture_default_str();
+    command->add_option("--prerender-frames", latency_options.prerender_frames,
+                        "frame sets rendered before the run and played in a ring (2.6 MB each)")
+        ->capture_default_str();
+    command->add_option("--lcm-url", latency_options.lcm_url, "where the daemon publishes")->capture_default_str();
+    command->add_flag("--host-network", host_network,
+                      "publish in the host's network namespace instead of a private one (needs a "
+                      "multicast route)");
   }
   try {
     app.parse(argc, argv);
@@ -128,8 +205,19 @@ int main(int argc, char** argv) {
     std::cerr << "fingertrack-bench: " << e.what() << '\n';
     return kExitBadInput;
   }
+  const bool publishes = latency->parsed() || all->parsed();
   try {
-    return runAccuracyCommand(names, frames, nees_runs, json, markdown);
+    // Before any thread starts: every thread started later inherits the namespace.
+    if (publishes && !host_network) enterPrivateNetworkNamespace();
+  } catch (const std::system_error& e) {
+    std::cerr << "fingertrack-bench: cannot set up a private network namespace: " << e.what()
+              << " (--host-network publishes in the host's)\n";
+    return 1;
+  }
+  try {
+    if (latency->parsed()) return runLatencyCommand(latency_options, out);
+    if (all->parsed()) return runAllCommand(names, frames, nees_runs, latency_options, out);
+    return runAccuracyCommand(names, frames, nees_runs, out);
   } catch (const InputError& e) {
     std::cerr << "fingertrack-bench: " << e.what() << "\n";
     return kExitBadInput;
