@@ -178,7 +178,8 @@ UpdateOutcome josephUpdate(StateMatrix& P, const ObservedGroup& group, double ga
 
   // S = H P Hᵀ + R = H_o P_oo H_oᵀ + R (H is zero outside the observed columns).
   GroupCovariance L;
-  L.noalias() = H.lazyProduct(P_oo).lazyProduct(H.transpose());
+  const GroupJacobian HP = H.lazyProduct(P_oo);
+  L.noalias() = HP.lazyProduct(H.transpose());
   L.diagonal() += group.variance;
   if (!choleskyInPlace(L)) {
     outcome.chi_square = std::numeric_limits<double>::infinity();
@@ -202,7 +203,8 @@ UpdateOutcome josephUpdate(StateMatrix& P, const ObservedGroup& group, double ga
       N_transposed.lazyProduct(group.residual);
   correction.noalias() = U.lazyProduct(observed_correction);
   const ObservedMatrix G = N_transposed.lazyProduct(H);
-  ObservedMatrix C = G.lazyProduct(P_oo).lazyProduct(G.transpose());
+  const ObservedMatrix GP = G.lazyProduct(P_oo);
+  ObservedMatrix C = GP.lazyProduct(G.transpose());
   C -= G + G.transpose();
   const Eigen::Matrix<double, kObservedDim, kMaxMeasurementRows> NR =
       N_transposed * group.variance.asDiagonal();
