@@ -206,6 +206,7 @@ int main(int argc, char** argv) {
     return kExitBadInput;
   }
   const bool publishes = latency->parsed() || all->parsed();
+  latency_options.private_netns = !host_network;
   try {
     // Before any thread starts: every thread started later inherits the namespace.
     if (publishes && !host_network) enterPrivateNetworkNamespace();

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <sstream>
 #include <cstring>
 #include <thread>
 #include <vector>
@@ -192,6 +193,20 @@ std::string jsonObject(const Fields& fields, const std::string& indent) {
   return text + "\n" + indent + "}";
 }
 
+/// Breaks prose into lines of at most `width` characters (bytes) at spaces.
+std::string wrap(const std::string& text, std::size_t width) {
+  std::string out, line, word;
+  std::istringstream words(text);
+  while (words >> word) {
+    if (!line.empty() && line.size() + 1 + word.size() > width) {
+      out += line + "\n";
+      line.clear();
+    }
+    line += (line.empty() ? "" : " ") + word;
+  }
+  return out + line + "\n";
+}
+
 std::string quoted(const std::string& text) { return "\"" + text + "\""; }
 
 Fields subscriberFields(const SubscriberResult& s) {
@@ -207,27 +222,31 @@ Fields subscriberFields(const SubscriberResult& s) {
 /// | row | p50 | p99 | max | samples | for the people's table and the Markdown section alike.
 std::string rows(const LatencyResult& r) {
   const auto row = [](const std::string& name, double p50, double p99, const std::string& max,
-                      std::int64_t samples) {
-    return "| " + name + " | " + fixed(p50) + " | " + fixed(p99) + " | " + max + " | " +
-           std::to_string(samples) + " |\n";
+                      const std::string& samples) {
+    return "| " + name + " | " + fixed(p50) + " | " + fixed(p99) + " | " + max + " | " + samples + " |\n";
   };
   const DaemonStats& d = r.daemon;
   const BaselineResult& b = r.baseline;
+  // The daemon keeps the last latency_window values for its percentiles (processing likewise).
+  const auto window = [](std::int64_t samples) {
+    const std::int64_t kept = std::min<std::int64_t>(samples, LcmPublisherOptions{}.latency_window);
+    return kept == samples ? std::to_string(samples) : "last " + std::to_string(kept) + " of " + std::to_string(samples);
+  };
   std::string text =
       "| measurement | p50 µs | p99 µs | max µs | samples |\n|---|---|---|---|---|\n" +
       row("daemon: pair complete → lcm_publish returned", d.latency_p50_us, d.latency_p99_us, "–",
-          d.latency_samples) +
+          window(d.latency_samples)) +
       row("daemon: processing (tracking + publish calls)", d.processing_p50_us, d.processing_p99_us, "–",
-          d.sets_tracked) +
+          window(d.sets_tracked)) +
       row("subscriber: pair due → pose received", r.subscriber.due_to_received.p50_us,
           r.subscriber.due_to_received.p99_us, fixed(r.subscriber.due_to_received.max_us),
-          r.subscriber.poses_received);
+          std::to_string(r.subscriber.poses_received));
   if (b.sets > 0) {
     text += row("baseline: pair complete → lcm_publish returned", b.publisher.latency_p50_us,
-                b.publisher.latency_p99_us, "–", b.publisher.latency_samples) +
+                b.publisher.latency_p99_us, "–", window(b.publisher.latency_samples)) +
             row("baseline subscriber: pair due → pose received", b.subscriber.due_to_received.p50_us,
                 b.subscriber.due_to_received.p99_us, fixed(b.subscriber.due_to_received.max_us),
-                b.subscriber.poses_received);
+                std::to_string(b.subscriber.poses_received));
   }
   return text;
 }
@@ -334,21 +353,21 @@ std::string latencyJson(const LatencyResult& r, const std::string& machine) {
 
 std::string latencyMarkdown(const LatencyResult& r) {
   const LatencyOptions& o = r.options;
-  return "`fingertrack-bench latency`: the real daemon in-process, source `sim` (scenario `" + o.scenario +
-         "`, " + std::to_string(r.cameras) + " cameras of " + std::to_string(r.width_px) + " × " +
-         std::to_string(r.height_px) + " px at " + fixed(o.fps_hz) + " fps, real time) playing a ring of " +
-         std::to_string(o.prerender_frames) +
-         " pre-rendered frame sets so that rendering does not compete with tracking, for " + fixed(o.seconds) +
-         " s, publishing over LCM `" + o.lcm_url +
-         "` in a private network namespace with a subscriber thread reading every pose. The daemon's\n"
-         "latency runs from the frame pair complete in host memory to `lcm_publish` of its pose\n"
-         "returning (the numbers FINGERTRACK_STATUS carries; its window is the last 4096 sets).\n"
-         "The subscriber's runs from when the pair was due (the pose's `utime`) to the reader\n"
-         "holding the message, over every pose. The baseline (" + fixed(r.baseline.seconds) +
-         " s, right after) is the same loop without the tracker: the same source and copy into\n"
-         "frames, one read of every pixel, the same publisher sending a LOST pose: what remains is\n"
-         "the machine. Load average (1 min) at the start: " + fixed(r.load_average_1min, 2) +
-         " on this shared machine.\n\n" + rows(r) + "\n" + countsLine(r);
+  const std::string where = o.private_netns ? "in a private network namespace" : "in the host's network namespace";
+  const std::string text =
+      "`fingertrack-bench latency`: the real daemon in-process, source `sim` (scenario `" + o.scenario + "`, " +
+      std::to_string(r.cameras) + " cameras of " + std::to_string(r.width_px) + " × " + std::to_string(r.height_px) +
+      " px at " + fixed(o.fps_hz) + " fps, real time) playing a ring of " + std::to_string(o.prerender_frames) +
+      " pre-rendered frame sets, so that rendering does not compete with tracking, for " + fixed(o.seconds) +
+      " s; it publishes over LCM `" + o.lcm_url + "` " + where +
+      ", where a subscriber thread reads every pose. The daemon's latency runs from the frame pair complete in "
+      "host memory to `lcm_publish` of its pose returning: the numbers FINGERTRACK_STATUS carries, over its "
+      "window of the last 4096 sets. The subscriber's runs from when the pair was due (the pose's `utime`) to "
+      "the reader holding the message, over every pose. The baseline (" + fixed(r.baseline.seconds) +
+      " s, right after) is the same loop without the tracker: the same source and copy into frames, one read "
+      "of every pixel, the same publisher sending a LOST pose; what it shows is the machine. Load average "
+      "(1 min) at the start: " + fixed(r.load_average_1min, 2) + ", on a machine shared with other jobs.";
+  return wrap(text, 100) + "\n" + rows(r) + "\n" + wrap(countsLine(r), 100);
 }
 
 }  // namespace fingertrack::bench

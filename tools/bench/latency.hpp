@@ -20,6 +20,8 @@ struct LatencyOptions {
   /// Sets in the ring (2.6 MB each at 1280 × 1024 × 2 cameras).
   int prerender_frames = 240;
   std::string lcm_url = kDefaultLcmUrl;
+  /// Only described in the report: the caller enters the namespace before any thread starts.
+  bool private_netns = true;
 };
 
 /// p50 / p99 / max of a set of samples, microseconds.
