@@ -266,9 +266,9 @@ std::string countsLine(const LatencyResult& r) {
 
 LatencyResult runLatency(const LatencyOptions& options) {
   if (!(options.seconds > 0.0 && options.seconds <= 3600.0))
-    throw InputError("command line", "--seconds", std::to_string(options.seconds), "must be in (0, 3600]");
+    throw InputError("command line", "--seconds", jsonNumber(options.seconds), "must be in (0, 3600]");
   if (!(options.baseline_seconds >= 0.0 && options.baseline_seconds <= 3600.0))
-    throw InputError("command line", "--baseline-seconds", std::to_string(options.baseline_seconds),
+    throw InputError("command line", "--baseline-seconds", jsonNumber(options.baseline_seconds),
                      "must be in [0, 3600]");
   if (options.prerender_frames < 1)
     throw InputError("command line", "--prerender-frames", std::to_string(options.prerender_frames),
