@@ -58,9 +58,10 @@ def subscribe(url, replay_dir, reference_log, ready_file):
         subscription.set_queue_capacity(0)
     with open(ready_file, "w") as f:
         f.write("subscribed\n")
-    # A hang guard, not a timing assertion: stop after 10 s without a message.
+    # A hang guard, not a timing assertion: stop after 30 s without a message (the daemon starts
+    # after this file appears).
     while (len(received[POSE]) < count or len(received[PREDICTED]) < count) \
-            and lc.handle_timeout(10000) > 0:
+            and lc.handle_timeout(30000) > 0:
         pass
 
     expected = log_messages(reference_log, (POSE, PREDICTED))

@@ -186,8 +186,9 @@ TEST(E2eLcm, ReceivesExactlyTheInProcessPipelineCloseToTheTruth) {
   ASSERT_TRUE(poses.ok() && predicted.ok() && grabs.ok() && statuses.ok());
   std::ofstream(ready) << "subscribed\n";
 
-  const std::vector<Bytes> got_poses = poses.receive(n, 10'000);
-  const std::vector<Bytes> got_predicted = predicted.receive(n, 10'000);
+  // Hang guards, not timing assertions: the daemon starts once the ready file is there.
+  const std::vector<Bytes> got_poses = poses.receive(n, 30'000);
+  const std::vector<Bytes> got_predicted = predicted.receive(n, 30'000);
   const std::vector<status_t> got_status = receiveStatusUntilFinal(statuses, static_cast<std::int64_t>(n));
   ASSERT_EQ(got_poses.size(), n) << "poses lost";
   ASSERT_EQ(got_predicted.size(), n) << "predicted poses lost";
