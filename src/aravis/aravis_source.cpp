@@ -19,16 +19,6 @@ namespace fingertrack {
 
 namespace {
 
-TimeNs clockNs(clockid_t clock) noexcept {
-  timespec ts{};
-  clock_gettime(clock, &ts);
-  return static_cast<TimeNs>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-TimeNs wallMinusMonotonicNs() noexcept {
-  return clockNs(CLOCK_REALTIME) - clockNs(CLOCK_MONOTONIC);
-}
-
 /// When Aravis received the frame (it stamps buffers with CLOCK_REALTIME), on CLOCK_MONOTONIC.
 TimeNs receivedHostNs(std::uint64_t system_timestamp_ns, TimeNs arrival_t_ns) noexcept {
   if (system_timestamp_ns == 0) return arrival_t_ns;
@@ -465,10 +455,10 @@ GrabStatus AravisCameraStream::grab(CameraFrame& frame, TimeNs timeout_ns) noexc
   if (!running_) return GrabStatus::kDeviceLost;
   std::lock_guard lock(stream_mutex_);
   if (stream_ == nullptr || !running_) return GrabStatus::kDeviceLost;
-  const TimeNs deadline_ns = clockNs(CLOCK_MONOTONIC) + timeout_ns;
+  const TimeNs deadline_ns = monotonicNowNs() + timeout_ns;
   while (true) {
     if (lost_) return GrabStatus::kDeviceLost;
-    const TimeNs remaining_ns = deadline_ns - clockNs(CLOCK_MONOTONIC);
+    const TimeNs remaining_ns = deadline_ns - monotonicNowNs();
     if (remaining_ns <= 0) return GrabStatus::kTimeout;
     ArvBuffer* buffer = arv_stream_timeout_pop_buffer(
         stream_, static_cast<guint64>(std::max<TimeNs>(remaining_ns / 1000, 1)));
@@ -476,7 +466,7 @@ GrabStatus AravisCameraStream::grab(CameraFrame& frame, TimeNs timeout_ns) noexc
       updatePacketStats();
       return lost_ ? GrabStatus::kDeviceLost : GrabStatus::kTimeout;
     }
-    const TimeNs arrival_t_ns = clockNs(CLOCK_MONOTONIC);
+    const TimeNs arrival_t_ns = monotonicNowNs();
     const BlockIdTracker::Step step = ids_.next(arv_buffer_get_frame_id(buffer));
     dropped_ += step.dropped_before;
 

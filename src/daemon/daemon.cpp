@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <mutex>
 #include <optional>
@@ -154,6 +155,9 @@ struct Daemon::Impl {
     }
     calibration_health = std::make_unique<CalibrationHealth>(glove);
     // Recorded blobs were masked when they were recorded; masking them again could only differ.
+    if (config.mask_file.empty())
+      if (const char* state = std::getenv("STATE_DIRECTORY"); state && *state)
+        config.mask_file = std::string(state) + "/static_mask.yaml";
     if (spec.kind != "blobs") {
       if (!config.mask_file.empty() && std::filesystem::exists(config.mask_file))
         tracker->setStaticMask(loadStaticMask(config.mask_file));
@@ -260,6 +264,7 @@ struct Daemon::Impl {
       camera_state_changed = false;
     }
     last_state = state;
+    updateFps(now);
     if (changed || now >= next_status_ns) {
       next_status_ns = now + static_cast<TimeNs>(1e9 / config.status_rate_hz);
       publishStatus(now, state);
@@ -310,11 +315,16 @@ struct Daemon::Impl {
     return text;
   }
 
-  void printStatusLine(TimeNs now, const TrackStep* step) {
-    if (last_line_ns != 0 && now > last_line_ns)
+  /// Frame sets per second over the last ~0.1 s, for the status line and systemd's STATUS.
+  void updateFps(TimeNs now) {
+    if (now - last_line_ns < 100'000'000) return;
+    if (last_line_ns != 0)
       fps = static_cast<double>(sets_tracked - sets_at_last_line) * 1e9 / static_cast<double>(now - last_line_ns);
     sets_at_last_line = sets_tracked;
     last_line_ns = now;
+  }
+
+  void printStatusLine(TimeNs now, const TrackStep* step) {
     const PublisherStats published = publisher->stats();
     char tip[96] = "no pose";
     if (step && step->filter.state != TrackingState::kLost) {
@@ -442,6 +452,9 @@ struct Daemon::Impl {
     for (std::thread& thread : threads) thread.join();
     while (std::optional<FrameSet> set = queue.pop(0)) pool.release(*set);
     pairer.flush();
+    // The final status must account for every frame the cameras delivered: sets made since the
+    // loop's last look and the frames the flush dropped.
+    notePairing(pairer.status());
     return exit;
   }
 
@@ -504,8 +517,8 @@ std::string Daemon::describeSource() const {
 
 DaemonExit Daemon::run(const std::atomic<bool>& stop, bool live_status) {
   Impl& d = *impl_;
-  d.started_ns = monotonicNowNs();
   if (d.source) d.source->start();
+  d.started_ns = monotonicNowNs();
   d.notifier.ready();
   DaemonExit exit = DaemonExit::kStopped;
   if (d.spec.kind == "blobs")

@@ -23,12 +23,6 @@ double quantile(std::vector<TimeNs>& samples, double q) {
 
 }  // namespace
 
-TimeNs monotonicNowNs() noexcept {
-  timespec now{};
-  clock_gettime(CLOCK_MONOTONIC, &now);
-  return static_cast<TimeNs>(now.tv_sec) * 1'000'000'000 + now.tv_nsec;
-}
-
 Violations LcmPublisherOptions::validate() const {
   Checks checks;
   checks.require(!url.empty(), "url", url, "must not be empty");

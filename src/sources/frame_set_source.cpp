@@ -1,5 +1,6 @@
 #include "fingertrack/sources/frame_set_source.hpp"
 
+#include <algorithm>
 #include <cstring>
 #include <memory>
 #include <thread>
@@ -8,12 +9,6 @@
 
 namespace fingertrack {
 namespace {
-
-TimeNs monotonicNowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
-      .count();
-}
 
 /// Copies into the frame's image, reusing its memory once it has the size.
 void copyImage(const Image& from, Image& to) {
@@ -74,11 +69,13 @@ GrabStatus FrameSetSource::grab(CameraIndex camera, CameraFrame& frame) noexcept
     }
     have_set_ = true;
     ++sets_delivered_;
+    due_ns_ = 0;
     if (rate_ > 0.0) {
       const auto due = first_set_host_ + std::chrono::nanoseconds(static_cast<std::int64_t>(
                                              static_cast<double>(info_.t_ns - first_set_t_ns_) /
                                              rate_));
       std::this_thread::sleep_until(due);
+      due_ns_ = std::chrono::duration_cast<std::chrono::nanoseconds>(due.time_since_epoch()).count();
     }
   }
   const Image* image = current_[static_cast<std::size_t>(camera)];
@@ -89,7 +86,10 @@ GrabStatus FrameSetSource::grab(CameraIndex camera, CameraFrame& frame) noexcept
   frame.device_t_ns = kNoDeviceTime;
   frame.dropped_before = 0;
   copyImage(*image, frame.image);
-  frame.arrival_t_ns = monotonicNowNs();
+  // Paced, a set "arrives" when it is due, as a camera's would: a tracker that falls behind then
+  // sees its backlog in the latency instead of hiding it.
+  const TimeNs now = monotonicNowNs();
+  frame.arrival_t_ns = due_ns_ > 0 ? std::min(due_ns_, now) : now;
   return GrabStatus::kFrame;
 }
 

@@ -24,12 +24,6 @@ constexpr std::uint32_t kPreferredFormats[] = {V4L2_PIX_FMT_GREY, V4L2_PIX_FMT_Y
 // grab() waits in slices so stop() from another thread never waits longer than one slice.
 constexpr TimeNs kPollSliceNs = 20'000'000;
 
-TimeNs clockNs(clockid_t clock) {
-  timespec ts{};
-  clock_gettime(clock, &ts);
-  return static_cast<TimeNs>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
 int retryIoctl(V4l2Io& io, int fd, unsigned long request, void* arg) {
   int result = 0;
   do {
@@ -90,9 +84,9 @@ class V4l2Stream final : public CameraStream {
     if (fd_ < 0) return GrabStatus::kDeviceLost;
     // Without a queued buffer the driver has nowhere to put a frame; it would wait forever.
     if (buffers_queued_ == 0) return lose();
-    const TimeNs deadline = clockNs(CLOCK_MONOTONIC) + std::max<TimeNs>(timeout_ns, 0);
+    const TimeNs deadline = monotonicNowNs() + std::max<TimeNs>(timeout_ns, 0);
     while (!stop_requested_) {
-      const TimeNs wait_ns = std::clamp<TimeNs>(deadline - clockNs(CLOCK_MONOTONIC), 0, kPollSliceNs);
+      const TimeNs wait_ns = std::clamp<TimeNs>(deadline - monotonicNowNs(), 0, kPollSliceNs);
       pollfd device{fd_, POLLIN, 0};
       const int ready = io_->poll(&device, 1, static_cast<int>((wait_ns + 999'999) / 1'000'000));
       if (ready < 0 && errno != EINTR) return lose();
@@ -112,7 +106,7 @@ class V4l2Stream final : public CameraStream {
           return lose();
         }
       }
-      if (clockNs(CLOCK_MONOTONIC) >= deadline) break;
+      if (monotonicNowNs() >= deadline) break;
     }
     return GrabStatus::kTimeout;
   }
@@ -322,7 +316,7 @@ class V4l2Stream final : public CameraStream {
 
   // Fills `frame` from a dequeued buffer and gives the buffer back; false for a damaged one.
   bool deliver(const v4l2_buffer& buffer, CameraFrame& frame) noexcept {
-    const TimeNs arrival_ns = clockNs(CLOCK_MONOTONIC);
+    const TimeNs arrival_ns = monotonicNowNs();
     if (buffer.index >= buffers_.size()) {
       incomplete_.fetch_add(1, std::memory_order_relaxed);
       return false;
@@ -458,10 +452,7 @@ class V4l2Source final : public FrameSource {
   TimeNs wallOffsetNs() const override { return wall_offset_ns_; }
 
   void start() override {
-    const TimeNs before = clockNs(CLOCK_MONOTONIC);
-    const TimeNs wall = clockNs(CLOCK_REALTIME);
-    const TimeNs after = clockNs(CLOCK_MONOTONIC);
-    wall_offset_ns_ = wall - (before + (after - before) / 2);
+    wall_offset_ns_ = wallMinusMonotonicNs();
     try {
       for (auto& stream : streams_) stream->start();
     } catch (...) {

@@ -49,6 +49,12 @@ enum class GrabStatus {
 
 const char* toString(GrabStatus status);
 
+/// Host CLOCK_MONOTONIC now, ns: live t_ns and every latency measurement use this clock.
+TimeNs monotonicNowNs() noexcept;
+/// CLOCK_REALTIME − CLOCK_MONOTONIC now, ns (the wall offset of live sources), read between
+/// two monotonic reads so that the pair is consistent.
+TimeNs wallMinusMonotonicNs() noexcept;
+
 /// Cumulative counters of one camera, for FINGERTRACK_STATUS.
 struct CameraStats {
   std::int64_t frames = 0;

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "fingertrack/capture/bounded_queue.hpp"
+#include "fingertrack/capture/frame_source.hpp"
 #include "fingertrack/core/types.hpp"
 #include "fingertrack/core/validation.hpp"
 
@@ -63,9 +64,6 @@ struct PublisherStats {
   double latency_p99_us = 0.0;
   std::int64_t latency_samples = 0;
 };
-
-/// Host CLOCK_MONOTONIC, ns: the clock of pair_complete_ns.
-TimeNs monotonicNowNs() noexcept;
 
 class LcmPublisher {
  public:
