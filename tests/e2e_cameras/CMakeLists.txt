@@ -16,6 +16,6 @@ set(CMAKE_CROSSCOMPILING_EMULATOR /bin/sh ${FT_NETNS_RUN})
 ft_add_test(e2e_cameras_test SOURCES e2e_cameras_test.cpp DEPS ft_daemon ft_aravis ft_sim)
 add_dependencies(e2e_cameras_test fingertrackd ftmodel_preload ft_e2e_dqbuf_enodev_preload)
 target_compile_definitions(e2e_cameras_test PRIVATE
-  FINGERTRACKD="$<TARGET_FILE:fingertrackd>"
+  FINGERTRACKD="$<TARGET_FILE:fingertrackd>" ARV_FAKE_GV_CAMERA="${ARV_FAKE_GV_CAMERA}"
   FTMODEL_PRELOAD="$<TARGET_FILE:ftmodel_preload>"
   DQBUF_ENODEV_PRELOAD="$<TARGET_FILE:ft_e2e_dqbuf_enodev_preload>")
