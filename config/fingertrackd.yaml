@@ -120,7 +120,7 @@ tracker:
       min_partial_markers: 2
   filter:
     # σ per coordinate of a triangulated marker, m
-    marker_sigma: 3e-05
+    marker_sigma: 0.00015
     # σ per coordinate of a single-camera blob centroid, px
     image_sigma_px: 0.3
     # the biological constraint β ≈ ratio · α

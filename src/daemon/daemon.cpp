@@ -400,8 +400,9 @@ struct Daemon::Impl {
       // An exhausted pool means tracking holds everything; the frame is read and discarded so
       // the driver's buffers keep cycling.
       const GrabStatus status = stream.grab(frame ? *frame : spare, timeout);
-      if (frame == nullptr) {
-        pool_exhausted.fetch_add(1);
+      const bool gone = status == GrabStatus::kDeviceLost || status == GrabStatus::kEndOfData;
+      if (frame == nullptr && !gone) {
+        pool_exhausted.fetch_add(status == GrabStatus::kFrame ? 1 : 0);
         continue;
       }
       if (status == GrabStatus::kFrame) {
@@ -410,7 +411,7 @@ struct Daemon::Impl {
         continue;
       }
       pool.release(frame);
-      if (status == GrabStatus::kDeviceLost || status == GrabStatus::kEndOfData) {
+      if (gone) {
         spdlog::error("camera {} ({}): {}", camera, stream.name(), toString(status));
         std::lock_guard lock(lost_mutex);
         camera_lost[static_cast<std::size_t>(camera)] = true;
