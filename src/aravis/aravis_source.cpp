@@ -416,7 +416,9 @@ void AravisCameraStream::close() noexcept {
   running_ = false;
   std::lock_guard stream_lock(stream_mutex_);
   std::lock_guard control_lock(control_mutex_);
-  if (camera_ != nullptr) {
+  // A camera whose control channel is gone cannot answer; asking it would only wait out the
+  // GigE Vision timeouts (tens of seconds) before a lost rig lets the daemon exit.
+  if (camera_ != nullptr && !lost_) {
     ArvError error;
     arv_camera_stop_acquisition(camera_, error.out());
   }
