@@ -1,6 +1,5 @@
 #include "fingertrack/sources/frame_set_source.hpp"
 
-#include <algorithm>
 #include <cstring>
 #include <memory>
 #include <thread>
@@ -69,14 +68,13 @@ GrabStatus FrameSetSource::grab(CameraIndex camera, CameraFrame& frame) noexcept
     }
     have_set_ = true;
     ++sets_delivered_;
-    due_ns_ = 0;
     if (rate_ > 0.0) {
       const auto due = first_set_host_ + std::chrono::nanoseconds(static_cast<std::int64_t>(
                                              static_cast<double>(info_.t_ns - first_set_t_ns_) /
                                              rate_));
       std::this_thread::sleep_until(due);
-      due_ns_ = std::chrono::duration_cast<std::chrono::nanoseconds>(due.time_since_epoch()).count();
     }
+    set_started_ns_ = monotonicNowNs();
   }
   const Image* image = current_[static_cast<std::size_t>(camera)];
   if (image == nullptr) return GrabStatus::kEndOfData;
@@ -86,10 +84,10 @@ GrabStatus FrameSetSource::grab(CameraIndex camera, CameraFrame& frame) noexcept
   frame.device_t_ns = kNoDeviceTime;
   frame.dropped_before = 0;
   copyImage(*image, frame.image);
-  // Paced, a set "arrives" when it is due, as a camera's would: a tracker that falls behind then
-  // sees its backlog in the latency instead of hiding it.
-  const TimeNs now = monotonicNowNs();
-  frame.arrival_t_ns = due_ns_ > 0 ? std::min(due_ns_, now) : now;
+  // Paced, every frame of a set arrives when the set is handed out: the copies stand for the
+  // cameras' DMA, which a real rig does in parallel, while a tracker that falls behind still sees
+  // its backlog (the set is handed out late).
+  frame.arrival_t_ns = rate_ > 0.0 ? set_started_ns_ : monotonicNowNs();
   return GrabStatus::kFrame;
 }
 
