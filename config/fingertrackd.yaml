@@ -34,6 +34,8 @@ source:
     # (unset) frame_rate_hz
     # free_run | software | line:N (a hardware-synchronised rig)
     # (unset) trigger
+    # with trigger: software, the daemon triggers every camera at this rate, Hz
+    software_trigger_hz: 0
     # stream buffers per camera
     buffer_count: 16
     # GevSCPSPacketSize (jumbo frames: 8000 and more)

@@ -80,6 +80,8 @@ struct Daemon::Impl {
   debug_image_t debug_image{};
   TimeNs next_debug_image_ns = 0;
   std::unique_ptr<StaticMaskLearner> mask_learner;
+  /// Set when the cameras wait for a software trigger that the daemon fires.
+  AravisSource* software_trigger = nullptr;
   std::atomic<bool>* mask_request = nullptr;
   status_t status_message{};
   std::vector<std::vector<Blob>> replay_blobs;
@@ -132,7 +134,10 @@ struct Daemon::Impl {
     } else if (spec.kind == "aravis") {
       AravisOptions options = config.aravis;
       if (config.aravis_trigger) options.trigger = parseAravisTrigger(*config.aravis_trigger);
-      source = openAravisSource(spec.items(), options);
+      std::unique_ptr<AravisSource> cameras = openAravisSource(spec.items(), options);
+      if (options.trigger && options.trigger->mode == AravisTrigger::Mode::kSoftware)
+        software_trigger = cameras.get();
+      source = std::move(cameras);
     } else if (spec.kind == "v4l2") {
       source = openV4l2Source(spec.items(), config.v4l2);
     }
@@ -434,6 +439,15 @@ struct Daemon::Impl {
     std::vector<std::thread> threads;
     for (CameraIndex c = 0; c < source->cameraCount(); ++c)
       threads.emplace_back([&, c] { capture(c, pool, pairer, queue, stop_capture); });
+    if (software_trigger)
+      threads.emplace_back([&] {
+        const auto period = std::chrono::nanoseconds(
+            static_cast<std::int64_t>(1e9 / config.aravis_software_trigger_hz));
+        for (auto next = std::chrono::steady_clock::now(); !stop_capture.load(); next += period) {
+          std::this_thread::sleep_until(next);
+          software_trigger->fireSoftwareTrigger();
+        }
+      });
     DaemonExit exit = DaemonExit::kStopped;
     while (!stop.load() && !timeUp(monotonicNowNs())) {
       if (std::optional<FrameSet> set = queue.pop(100'000'000)) {

@@ -325,6 +325,30 @@ TEST_F(AravisDaemon, TracksBothFakeCamerasAndExitsZeroAfterSeconds) {
               frameRateHz(out.statuses, 0, 1.0), frameRateHz(out.statuses, 1, 1.0), last.uptime_s);
 }
 
+// Software trigger: the cameras expose only when the daemon fires their triggers, all at the
+// same instant, so every frame finds its partner; without the daemon's trigger nothing arrives.
+TEST_F(AravisDaemon, FiresTheSoftwareTriggerOfBothCameras) {
+  config_ = writeConfig(dir_, "source:\n  aravis:\n    width_px: " + std::to_string(kFakeWidthPx) +
+                                  "\n    height_px: " + std::to_string(kFakeHeightPx) +
+                                  "\n    trigger: \"software\"\n    software_trigger_hz: " +
+                                  std::to_string(kFakeRateHz) +
+                                  "\nlcm:\n  status_rate_hz: 5\npipeline:\n  pair_tolerance_ms: " +
+                                  std::to_string(250.0 / kFakeRateHz) + "\n");
+  Child daemon(command(6.0), dir_ / "daemon.log");
+  ASSERT_EQ(daemon.waitExit(std::chrono::seconds(30)), 0) << readText(dir_ / "daemon.log");
+  const Output out = readOutput(dir_ / "out.lcmlog");
+  expectConsistentRun(out);
+  ASSERT_FALSE(out.statuses.empty());
+  const status_t& last = out.statuses.back();
+  for (int c = 0; c < 2; ++c) EXPECT_NEAR(frameRateHz(out.statuses, c, 1.0), kFakeRateHz, 0.25 * kFakeRateHz);
+  EXPECT_GE(last.pairs_made, 30);
+  // On a quiet machine every frame pairs (61 of 61 seen). A fake camera, though, stamps a frame
+  // when its own thread gets round to the trigger, and on a loaded 2-core machine the two
+  // processes do that up to tens of milliseconds apart, beyond the quarter-period tolerance
+  // (44 of 61 seen once while a build ran beside it).
+  EXPECT_GE(static_cast<double>(last.pairs_made), 0.6 * static_cast<double>(last.frames_received[0]));
+}
+
 TEST_F(AravisDaemon, SigtermMidRunExitsZeroWithAReadableLog) {
   Child daemon(command(0.0), dir_ / "daemon.log");
   // Running until the signal: wait for tracking to be under way, then stop it.

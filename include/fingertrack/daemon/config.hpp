@@ -25,6 +25,9 @@ struct DaemonConfig {
   AravisOptions aravis;
   /// "free_run", "software" or "line:N"; unset keeps the camera's trigger setting.
   std::optional<std::string> aravis_trigger;
+  /// With trigger software: the daemon fires the trigger of every camera at this rate, Hz (the
+  /// same instant for all cameras, so their frames pair).
+  double aravis_software_trigger_hz = 0.0;
   V4l2Options v4l2;
 
   /// Empty: the simulated rig for sim, DIR/calibration.yaml for replay:DIR.
