@@ -17,6 +17,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../support/temp_dir.hpp"
 #include "fingertrack/core/input_error.hpp"
 #include "fingertrack/daemon/daemon.hpp"
 #include "fingertrack/publish/messages.hpp"
@@ -29,12 +30,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path freshDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / (name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+using test::freshDir;
 
 /// Encoded messages of one channel of an LCM log, in log order.
 std::vector<std::vector<std::uint8_t>> readChannel(const fs::path& log_path, const std::string& channel) {

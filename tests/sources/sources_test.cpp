@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "../support/temp_dir.hpp"
 #include "fingertrack/core/input_error.hpp"
 #include "fingertrack/sim/replay_writer.hpp"
 #include "fingertrack/sim/simulator.hpp"
@@ -16,11 +17,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path freshDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / (name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  return dir;
-}
+using test::freshDir;
 
 bool sameImage(const Image& a, const Image& b) {
   return a.width_px == b.width_px && a.height_px == b.height_px && a.pixels == b.pixels;
