@@ -32,7 +32,7 @@ source:
     # (unset) gain_db
     # AcquisitionFrameRate in free run, Hz
     # (unset) frame_rate_hz
-    # free_run | software | line:N (a hardware-synchronised rig)
+    # free_run | software | "line:N" (quoted; a hardware-synchronised rig)
     # (unset) trigger
     # with trigger: software, the daemon triggers every camera at this rate, Hz
     software_trigger_hz: 0

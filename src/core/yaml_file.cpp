@@ -1,5 +1,7 @@
 #include "fingertrack/core/yaml_file.hpp"
 
+#include <cstdio>
+
 #include <cmath>
 
 #include <opencv2/core.hpp>
@@ -34,12 +36,19 @@ YamlMap::YamlMap(std::shared_ptr<Shared> shared, cv::FileNode node, std::string 
 YamlMap YamlMap::openFile(const std::string& path) {
   auto shared = std::make_shared<Shared>();
   shared->file = path;
+  // OpenCV logs its own line for a file it cannot open; ours is the one the user needs.
+  if (std::FILE* probe = std::fopen(path.c_str(), "r")) {
+    std::fclose(probe);
+  } else {
+    throw InputError(path, "", "", "cannot be opened (missing or unreadable file)");
+  }
   try {
     if (!shared->storage.open(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_YAML)) {
       throw InputError(path, "", "", "cannot be opened (missing or unreadable file)");
     }
   } catch (const cv::Exception& e) {
-    throw InputError(path, "", "", "is not valid YAML (" + std::string(e.msg) + ")");
+    const std::string message = e.msg.substr(0, e.msg.find('\n'));
+    throw InputError(path, "", "", "is not valid YAML (" + message + ")");
   }
   cv::FileNode root = shared->storage.root();
   if (!root.isMap()) throw InputError(path, "", "", "must be a YAML map of keys");

@@ -7,6 +7,7 @@
 
 #include "fingertrack/core/input_error.hpp"
 #include "fingertrack/core/yaml_file.hpp"
+#include "fingertrack/sim/scenario.hpp"
 
 namespace fingertrack {
 namespace {
@@ -40,7 +41,7 @@ std::vector<Field> fields(DaemonConfig& c) {
       {"source.aravis.exposure_us", &c.aravis.exposure_us, "ExposureTime, µs (turns ExposureAuto off)"},
       {"source.aravis.gain_db", &c.aravis.gain_db, "Gain in the camera's unit (dB for Gain, steps for GainRaw)"},
       {"source.aravis.frame_rate_hz", &c.aravis.frame_rate_hz, "AcquisitionFrameRate in free run, Hz"},
-      {"source.aravis.trigger", &c.aravis_trigger, "free_run | software | line:N (a hardware-synchronised rig)"},
+      {"source.aravis.trigger", &c.aravis_trigger, "free_run | software | \"line:N\" (quoted; a hardware-synchronised rig)"},
       {"source.aravis.software_trigger_hz", &c.aravis_software_trigger_hz, "with trigger: software, the daemon triggers every camera at this rate, Hz"},
       {"source.aravis.buffer_count", &c.aravis.buffer_count, "stream buffers per camera"},
       {"source.aravis.packet_size_bytes", &c.aravis.packet_size_bytes, "GevSCPSPacketSize (jumbo frames: 8000 and more)"},
@@ -194,11 +195,14 @@ Violations DaemonConfig::validate() const {
   checks.inRange("pipeline.run_seconds", run_seconds, 0.0, 1e9);
   checks.require(!aravis_trigger || parseAravisTrigger(*aravis_trigger).has_value(),
                  "source.aravis.trigger", aravis_trigger.value_or(""),
-                 "must be free_run, software or line:N");
+                 "must be free_run, software or \"line:N\" (quote it in YAML)");
   checks.inRange("source.aravis.software_trigger_hz", aravis_software_trigger_hz, 0.0, 10000.0);
   checks.require(!(aravis_trigger && *aravis_trigger == "software") || aravis_software_trigger_hz > 0,
                  "source.aravis.software_trigger_hz", formatValue(aravis_software_trigger_hz),
                  "must be > 0 with trigger: software (the daemon fires the trigger)");
+  const std::vector<std::string> scenarios = sim::scenarioNames();
+  checks.require(std::find(scenarios.begin(), scenarios.end(), sim.scenario) != scenarios.end(),
+                 "source.sim.scenario", sim.scenario, "must be a scenario of fingertrack-sim list");
   Violations all = checks.take();
   appendPrefixed(all, aravis.validate(), "source.aravis.");
   appendPrefixed(all, v4l2.validate(), "source.v4l2.");

@@ -121,6 +121,7 @@ struct Daemon::Impl {
       throw InputError("--calibration", "rig.calibration_file", "",
                        "is required for source " + spec.kind);
     rig = calibration.empty() ? sim::makeRig() : loadStereoCalibration(calibration);
+    if (spec.kind == "blobs") checkBlobsLog();
     if (!glove_file.empty()) glove = loadGlove(glove_file);
     tracker = std::make_unique<Tracker>(rig, glove, config.tracker);
 
@@ -149,13 +150,18 @@ struct Daemon::Impl {
     LcmPublisherOptions publish;
     publish.url = config.lcm_url;
     publish.threaded = live();
-    publisher = std::make_unique<LcmPublisher>(publish);
+    publisher = openPublisher(publish, "lcm.url", config.lcm_url);
     step_publisher = std::make_unique<StepPublisher>(*publisher, glove);
     if (!config.record_file.empty()) {
+      // liblcm prints its own complaint for a log it cannot create; check first.
+      const std::filesystem::path parent = std::filesystem::absolute(config.record_file).parent_path();
+      if (!std::filesystem::is_directory(parent))
+        throw InputError("--record", "pipeline.record_file", config.record_file,
+                         "its directory " + parent.string() + " does not exist");
       LcmPublisherOptions record;
       record.url = "file://" + config.record_file + "?mode=w";
       record.threaded = false;
-      recorder = std::make_unique<LcmPublisher>(record);
+      recorder = openPublisher(record, "pipeline.record_file", config.record_file);
       step_recorder = std::make_unique<StepPublisher>(*recorder, glove);
     }
     calibration_health = std::make_unique<CalibrationHealth>(glove);
@@ -172,6 +178,34 @@ struct Daemon::Impl {
   }
 
   bool live() const { return source && source->live(); }
+
+  /// The publisher's own error names --lcm-url; this one names the setting that was wrong.
+  static std::unique_ptr<LcmPublisher> openPublisher(const LcmPublisherOptions& options,
+                                                     const std::string& key, const std::string& value) {
+    try {
+      return std::make_unique<LcmPublisher>(options);
+    } catch (const InputError& error) {
+      throw InputError(key == "lcm.url" ? "--lcm-url" : "--record", key, value, error.rule());
+    }
+  }
+
+  /// A blobs: log must open and hold recorded blobs, or the replay would end at once, silently.
+  void checkBlobsLog() const {
+    lcm_eventlog_t* log = lcm_eventlog_create(spec.argument.c_str(), "r");
+    if (log == nullptr)
+      throw InputError("--source", "source.spec", config.source, "cannot be read as an LCM log");
+    bool found = false;
+    for (int i = 0; i < 1000 && !found; ++i) {
+      lcm_eventlog_event_t* event = lcm_eventlog_read_next_event(log);
+      if (event == nullptr) break;
+      found = std::string_view(event->channel, static_cast<std::size_t>(event->channellen)) == kBlobsChannel;
+      lcm_eventlog_free_event(event);
+    }
+    lcm_eventlog_destroy(log);
+    if (!found)
+      throw InputError("--source", "source.spec", config.source,
+                       std::string("holds no ") + kBlobsChannel + " events (write one with --record)");
+  }
 
   void startMaskLearning() {
     StaticMaskOptions options;
@@ -478,7 +512,7 @@ struct Daemon::Impl {
     if (log == nullptr)
       throw InputError(spec.argument, "source.spec", config.source, "cannot be read as an LCM log");
     replay_blobs.resize(static_cast<std::size_t>(rig.cameraCount()));
-    while (!stop.load()) {
+    while (!stop.load() && !timeUp(monotonicNowNs())) {
       lcm_eventlog_event_t* event = lcm_eventlog_read_next_event(log);
       if (event == nullptr) break;
       if (std::string_view(event->channel, static_cast<std::size_t>(event->channellen)) == kBlobsChannel &&
@@ -488,6 +522,7 @@ struct Daemon::Impl {
         const TimeNs wall_offset = blobs_message.utime * 1000 - blobs_message.t_ns;
         track(blobs_message.t_ns, blobs_message.sequence, monotonicNowNs(), wall_offset, step);
         last_step = &step;
+        notifier.frameFlowed(monotonicNowNs());
         periodic(&step, live_status);
       }
       lcm_eventlog_free_event(event);

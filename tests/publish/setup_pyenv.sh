@@ -13,7 +13,7 @@ fi
   echo "setup_pyenv: $python -m venv failed (Debian package python3-venv)" >&2
   exit 1
 }
-"$venv/bin/pip" install --no-input --quiet lcm || {
+"$venv/bin/pip" install --no-input --quiet lcm==1.5.3 || {
   echo "setup_pyenv: pip install lcm failed (needs PyPI)" >&2
   exit 1
 }
