@@ -15,6 +15,7 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
+find_package(Ceres REQUIRED)
 find_package(PkgConfig REQUIRED)
 # Debian ships no CMake config for LCM, Aravis or libsystemd.
 pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)

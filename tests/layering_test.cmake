@@ -22,8 +22,10 @@ set(allowed_publish core camera model filter gesture vision stereo matching pipe
 set(allowed_daemon core camera model vision stereo matching filter gesture pipeline sim capture
     v4l2 aravis sources publish daemon)
 
+set(allowed_calibration core camera model vision stereo sim calibration)
+
 set(layers core camera model vision stereo matching filter gesture pipeline sim evaluation
-    capture v4l2 aravis sources lcmtypes publish daemon)
+    capture v4l2 aravis sources lcmtypes publish daemon calibration)
 set(errors "")
 foreach(layer IN LISTS layers)
   file(GLOB_RECURSE files "${SOURCE_DIR}/src/${layer}/*.cpp" "${SOURCE_DIR}/src/${layer}/*.hpp"
