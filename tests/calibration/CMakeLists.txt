@@ -1,0 +1,3 @@
+# tests of ft_calibration
+ft_add_test(calibration_test SOURCES points_file_test.cpp projection_test.cpp self_calibration_test.cpp
+  DEPS ft_calibration)
