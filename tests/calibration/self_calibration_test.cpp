@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../support/temp_dir.hpp"
 #include "fingertrack/calibration/wave_simulation.hpp"
 #include "fingertrack/core/input_error.hpp"
 #include "fingertrack/sim/sim_rig.hpp"
@@ -83,6 +84,20 @@ void expectWithinUncertainty(const Rig& truth, const SimulatedWave& wave, const 
   EXPECT_LT(e.point_rms_m, 0.012);
 }
 
+/// A wave through the tilted rig, solved with the truth's baseline.
+struct SolvedWave {
+  Rig truth;
+  SimulatedWave wave;
+  SelfCalibrationResult result;
+};
+
+SolvedWave solveTiltedWave(const WaveOptions& wave_options) {
+  SolvedWave solved{tiltedCameraRig(sim::makeRig(), 1, kTiltDeg), {}, {}};
+  solved.wave = simulateWave(solved.truth, wave_options);
+  solved.result = selfCalibrate(solved.wave.samples, optionsFor(solved.truth));
+  return solved;
+}
+
 std::string refusalKey(std::span<const PointSample> samples, const SelfCalibrationOptions& options) {
   try {
     selfCalibrate(samples, options, "wave.csv");
@@ -95,12 +110,10 @@ std::string refusalKey(std::span<const PointSample> samples, const SelfCalibrati
 }
 
 TEST(SelfCalibration, RecoversSkewedRigFromNoisyWave) {
-  const Rig truth = tiltedCameraRig(sim::makeRig(), 1, kTiltDeg);
   for (std::uint64_t seed = 1; seed <= 4; ++seed) {
     WaveOptions wave_options;
     wave_options.seed = seed;
-    const SimulatedWave wave = simulateWave(truth, wave_options);
-    const SelfCalibrationResult result = selfCalibrate(wave.samples, optionsFor(truth));
+    const auto [truth, wave, result] = solveTiltedWave(wave_options);
     EXPECT_EQ(result.outliers, 0);
     EXPECT_TRUE(result.metric);
     expectWithinUncertainty(truth, wave, result);
@@ -133,11 +146,9 @@ TEST(SelfCalibration, NoiseFreeWaveGivesTheTruth) {
 }
 
 TEST(SelfCalibration, GrossOutliersAreCountedAndDoNotMoveTheResult) {
-  const Rig truth = tiltedCameraRig(sim::makeRig(), 1, kTiltDeg);
   WaveOptions wave_options;
   wave_options.outlier_fraction = 0.05;
-  const SimulatedWave wave = simulateWave(truth, wave_options);
-  const SelfCalibrationResult result = selfCalibrate(wave.samples, optionsFor(truth));
+  const auto [truth, wave, result] = solveTiltedWave(wave_options);
   int true_outliers = 0, caught = 0;
   for (size_t i = 0; i < wave.samples.size(); ++i) {
     true_outliers += wave.outlier[i] ? 1 : 0;
@@ -161,6 +172,21 @@ TEST(SelfCalibration, ConvergesFromARoughFocalGuessWithoutScale) {
   EXPECT_FALSE(result.metric);
   EXPECT_NEAR(result.rig.relativePose(0, 1).translation().norm(), 1.0, 1e-9);
   for (size_t c = 0; c < 2; ++c) EXPECT_LE(result.cameras[c].rms_px, 0.15);
+}
+
+TEST(SelfCalibration, SolutionRoundTripsThroughTheCalibrationFile) {
+  WaveOptions wave_options;
+  wave_options.samples = 500;
+  const SelfCalibrationResult result = solveTiltedWave(wave_options).result;
+  const std::string path = (test::freshDir("self_calibration_file") / "calibration.yaml").string();
+  saveStereoCalibration(path, result.rig);
+  const Rig loaded = loadStereoCalibration(path);
+  for (CameraIndex c = 0; c < 2; ++c) {
+    EXPECT_LT((loaded.camera(c).model.intrinsics().K() - result.rig.camera(c).model.intrinsics().K()).norm(), 1e-9);
+    for (size_t k = 0; k < 5; ++k)
+      EXPECT_NEAR(loaded.camera(c).model.intrinsics().distortion[k], result.rig.camera(c).model.intrinsics().distortion[k], 1e-12);
+  }
+  EXPECT_LT((loaded.relativePose(0, 1).matrix() - result.rig.relativePose(0, 1).matrix()).norm(), 1e-9);
 }
 
 TEST(SelfCalibration, RefusesConvergingRigWhoseOpticalAxesMeet) {

@@ -1,3 +1,11 @@
 add_executable(fingertrack-calibrate main.cpp)
 target_link_libraries(fingertrack-calibrate PRIVATE ft_calibration CLI11::CLI11 ft_warnings)
 install(TARGETS fingertrack-calibrate RUNTIME DESTINATION bin)
+
+if(FT_BUILD_TESTS)
+  add_test(NAME calibrate_smoke
+    COMMAND ${CMAKE_COMMAND}
+      -DTOOL=$<TARGET_FILE:fingertrack-calibrate>
+      -DOUT=${CMAKE_CURRENT_BINARY_DIR}/calibrate_smoke
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/calibrate_smoke.cmake)
+endif()

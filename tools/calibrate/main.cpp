@@ -2,8 +2,6 @@
 // Offline from a points file, or writes a simulated points file to try it.
 #include <cstdio>
 #include <fstream>
-#include <iostream>
-#include <optional>
 
 #include <CLI/CLI.hpp>
 
@@ -58,7 +56,14 @@ int main(int argc, char** argv) {
                  "tilt simulated camera 1 about its x axis (the default rig's optical axes meet, which leaves "
                  "the focal lengths undetermined)")
       ->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "fingertrack-calibrate: %s\n", e.what());
+    return kExitBadInput;
+  }
   try {
     if (!simulate_path.empty()) {
       const Rig rig = tiltedCameraRig(sim::makeRig(), 1, tilt_deg);
@@ -66,6 +71,9 @@ int main(int argc, char** argv) {
       writePointsFile(simulate_path, simulated.samples);
       std::printf("wrote %zu samples to %s (image size %dx%d)\n", simulated.samples.size(), simulate_path.c_str(),
                   rig.camera(0).model.width(), rig.camera(0).model.height());
+      if (tilt_deg == 0.0)
+        std::printf("the default rig's optical axes meet, so its focal lengths are undetermined and the "
+                    "calibration refuses it; --tilt-deg 20 gives a capture it accepts\n");
       return 0;
     }
     if (points_path.empty()) throw InputError("command line", "--points", "", "is required (or --simulate-points)");

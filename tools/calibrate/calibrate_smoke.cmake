@@ -1,0 +1,53 @@
+# ctest calibrate_smoke: simulated wave → fingertrack-calibrate, and its bad-input exits.
+#   cmake -DTOOL=path/to/fingertrack-calibrate -DOUT=dir -P calibrate_smoke.cmake
+file(REMOVE_RECURSE "${OUT}")
+file(MAKE_DIRECTORY "${OUT}")
+
+function(run expected_status)
+  execute_process(COMMAND "${TOOL}" ${ARGN} RESULT_VARIABLE status OUTPUT_VARIABLE output ERROR_VARIABLE errors)
+  if(NOT status EQUAL expected_status)
+    message(FATAL_ERROR "fingertrack-calibrate ${ARGN} exited ${status}, expected ${expected_status}:\n${output}\n${errors}")
+  endif()
+  set(output "${output}" PARENT_SCOPE)
+  set(errors "${errors}" PARENT_SCOPE)
+endfunction()
+
+function(expect_one_line_error pattern)
+  string(STRIP "${errors}" line)
+  if(line MATCHES "\n" OR NOT line MATCHES "${pattern}")
+    message(FATAL_ERROR "expected one line matching '${pattern}', got:\n${errors}")
+  endif()
+endfunction()
+
+run(0 --simulate-points "${OUT}/tilted.csv" --tilt-deg 20 --samples 1000 --seed 3)
+run(0 --points "${OUT}/tilted.csv" --image-size 1280x1024 --out "${OUT}/calibration.yaml" --baseline-m 1.2
+    --report "${OUT}/report.txt")
+message(STATUS "${output}")
+file(READ "${OUT}/calibration.yaml" yaml)
+foreach(key image_width K1 D1 K2 D2 R T)
+  if(NOT yaml MATCHES "${key}:")
+    message(FATAL_ERROR "calibration.yaml lacks ${key}:\n${yaml}")
+  endif()
+endforeach()
+file(READ "${OUT}/report.txt" report)
+if(NOT report MATCHES "reprojection RMS" OR NOT report MATCHES "outliers")
+  message(FATAL_ERROR "report.txt incomplete:\n${report}")
+endif()
+
+# The default simulated rig's optical axes meet: refused, nothing written.
+run(0 --simulate-points "${OUT}/converging.csv" --samples 1000)
+run(2 --points "${OUT}/converging.csv" --image-size 1280x1024 --out "${OUT}/refused.yaml")
+expect_one_line_error("converging.csv: camera [01] focal_sigma_pct = .*undetermined")
+if(EXISTS "${OUT}/refused.yaml")
+  message(FATAL_ERROR "a refused calibration was written")
+endif()
+
+run(2 --points "${OUT}/tilted.csv" --image-size 1280 --out "${OUT}/x.yaml")
+expect_one_line_error("^command line: --image-size = 1280: must be WIDTHxHEIGHT")
+file(WRITE "${OUT}/bad.csv" "t_ns,u0,v0,u1,v1\n1,2,3,4,5\n2,2,3,four,5\n")
+run(2 --points "${OUT}/bad.csv" --image-size 1280x1024 --out "${OUT}/x.yaml")
+expect_one_line_error("bad.csv: line 3 = 2,2,3,four,5: pixel coordinates must be finite numbers$")
+run(2 --points "${OUT}/tilted.csv" --image-size 1280x1024)
+expect_one_line_error("^command line: --out: is required")
+run(2 --points "${OUT}/tilted.csv" --image-size 1280x1024 --out "${OUT}/x.yaml" --baseline-m abc)
+expect_one_line_error("^fingertrack-calibrate: .*baseline-m")
