@@ -1,5 +1,6 @@
 #include "fingertrack/calibration/self_calibration.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include <gtest/gtest.h>
@@ -162,16 +163,35 @@ TEST(SelfCalibration, GrossOutliersAreCountedAndDoNotMoveTheResult) {
   expectWithinUncertainty(truth, wave, result);
 }
 
-TEST(SelfCalibration, ConvergesFromARoughFocalGuessWithoutScale) {
+TEST(SelfCalibration, ConvergesFromFocalGuesses30PercentOffWith20PercentOutliers) {
   const Rig truth = tiltedCameraRig(sim::makeRig(), 1, kTiltDeg);
-  const SimulatedWave wave = simulateWave(truth, WaveOptions{});
-  SelfCalibrationOptions options = optionsFor(truth);
+  WaveOptions wave_options;
+  wave_options.outlier_fraction = 0.2;
+  const SimulatedWave wave = simulateWave(truth, wave_options);
+  for (const double guess : {0.7, 1.3}) {
+    SelfCalibrationOptions options = optionsFor(truth);
+    options.focal_guess_px = guess * truth.camera(0).model.intrinsics().fx_px;
+    const SelfCalibrationResult result = selfCalibrate(wave.samples, options);
+    const int true_outliers = static_cast<int>(std::count(wave.outlier.begin(), wave.outlier.end(), true));
+    EXPECT_NEAR(result.outliers, true_outliers, 0.05 * true_outliers);
+    expectWithinUncertainty(truth, wave, result);
+  }
+}
+
+TEST(SelfCalibration, WithoutMeasuredBaselineTheBaselineIsOne) {
+  WaveOptions wave_options;
+  wave_options.samples = 500;
+  SolvedWave solved = solveTiltedWave(wave_options);
+  SelfCalibrationOptions options = optionsFor(solved.truth);
   options.baseline_m = 0.0;
-  options.focal_guess_px = 0.7 * truth.camera(0).model.intrinsics().fx_px;
-  const SelfCalibrationResult result = selfCalibrate(wave.samples, options);
+  const SelfCalibrationResult result = selfCalibrate(solved.wave.samples, options);
   EXPECT_FALSE(result.metric);
   EXPECT_NEAR(result.rig.relativePose(0, 1).translation().norm(), 1.0, 1e-9);
-  for (size_t c = 0; c < 2; ++c) EXPECT_LE(result.cameras[c].rms_px, 0.15);
+  EXPECT_NE(formatReport(result).find("unknown scale"), std::string::npos);
+  // The same solution up to scale.
+  const double baseline = solved.truth.relativePose(0, 1).translation().norm();
+  EXPECT_LT((result.rig.relativePose(0, 1).translation() * baseline -
+             solved.result.rig.relativePose(0, 1).translation()).norm(), 1e-6);
 }
 
 TEST(SelfCalibration, SolutionRoundTripsThroughTheCalibrationFile) {
