@@ -18,6 +18,7 @@
 #include "fingertrack/aravis/aravis_source.hpp"
 #include "fingertrack/capture/bounded_queue.hpp"
 #include "fingertrack/capture/frame_pool.hpp"
+#include "fingertrack/capture/sample_window.hpp"
 #include "fingertrack/capture/stereo_pairer.hpp"
 #include "fingertrack/core/input_error.hpp"
 #include "fingertrack/daemon/service_notifier.hpp"
@@ -33,32 +34,6 @@
 namespace fingertrack {
 namespace {
 
-/// Samples of a per-frame duration; percentiles over the last `capacity` values. Only status
-/// (about once a second) sorts, into its own scratch.
-class DurationWindow {
- public:
-  explicit DurationWindow(std::size_t capacity) : values_(capacity), scratch_(capacity) {}
-  void add(double value) noexcept {
-    values_[next_] = value;
-    next_ = (next_ + 1) % values_.size();
-    count_ = std::min(count_ + 1, values_.size());
-  }
-  double percentile(double fraction) {
-    if (count_ == 0) return 0.0;
-    std::copy_n(values_.begin(), count_, scratch_.begin());
-    const auto rank = static_cast<std::ptrdiff_t>(
-        std::min<double>(static_cast<double>(count_ - 1), fraction * static_cast<double>(count_)));
-    std::nth_element(scratch_.begin(), scratch_.begin() + rank,
-                     scratch_.begin() + static_cast<std::ptrdiff_t>(count_));
-    return scratch_[static_cast<std::size_t>(rank)];
-  }
-
- private:
-  std::vector<double> values_;
-  std::vector<double> scratch_;
-  std::size_t next_ = 0;
-  std::size_t count_ = 0;
-};
 
 }  // namespace
 
@@ -89,7 +64,7 @@ struct Daemon::Impl {
   std::array<std::int64_t, kMaxCameras> sequences{};
 
   mutable std::mutex processing_mutex;
-  mutable DurationWindow processing_us{4096};
+  SampleWindow processing_us{4096};
   TrackingState last_state = TrackingState::kLost;
   std::atomic<std::int64_t> sets_tracked{0};
   std::atomic<std::int64_t> grabs{0};

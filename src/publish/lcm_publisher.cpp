@@ -10,19 +10,6 @@
 #include "fingertrack/core/input_error.hpp"
 
 namespace fingertrack {
-namespace {
-
-/// The q-quantile of samples (reordered): the sample of rank floor(q · n), as
-/// evaluation's percentiles() takes it.
-double quantile(std::vector<TimeNs>& samples, double q) {
-  const std::size_t k = std::min(samples.size() - 1,
-                                 static_cast<std::size_t>(std::floor(q * static_cast<double>(samples.size()))));
-  std::nth_element(samples.begin(), samples.begin() + static_cast<std::ptrdiff_t>(k), samples.end());
-  return static_cast<double>(samples[k]);
-}
-
-}  // namespace
-
 Violations LcmPublisherOptions::validate() const {
   Checks checks;
   checks.require(!url.empty(), "url", url, "must not be empty");
@@ -36,7 +23,8 @@ LcmPublisher::LcmPublisher(LcmPublisherOptions options)
     : options_((throwIfInvalid("LcmPublisherOptions", options.validate()), std::move(options))),
       queue_(options_.threaded ? static_cast<std::size_t>(options_.queue_capacity) : 1),
       // Room for every buffer there is, so that returning one never displaces another.
-      free_buffers_(options_.threaded ? static_cast<std::size_t>(options_.queue_capacity) + 2 : 1) {
+      free_buffers_(options_.threaded ? static_cast<std::size_t>(options_.queue_capacity) + 2 : 1),
+      latency_us_(static_cast<std::size_t>(options_.latency_window)) {
   lcm_ = lcm_create(options_.url.c_str());
   if (lcm_ == nullptr) {
     throw InputError("--lcm-url", "lcm_url", options_.url,
@@ -44,8 +32,6 @@ LcmPublisher::LcmPublisher(LcmPublisherOptions options)
                      "udpm needs a multicast route, e.g. ip route add 239.0.0.0/8 dev lo)");
   }
   staging_.resize(options_.initial_message_bytes);
-  latency_ns_.assign(static_cast<std::size_t>(options_.latency_window), 0);
-  percentile_scratch_.reserve(latency_ns_.size());
   if (options_.threaded) {
     // One per queue place and one in flight; the producer holds staging_.
     for (int i = 0; i <= options_.queue_capacity; ++i) {
@@ -115,9 +101,7 @@ bool LcmPublisher::send(const Slot& slot) noexcept {
   }
   ++counters_.published;
   if (slot.pair_complete_ns != kNoPairTime) {
-    latency_ns_[latency_next_] = returned_ns - slot.pair_complete_ns;
-    latency_next_ = (latency_next_ + 1) % latency_ns_.size();
-    latency_count_ = std::min(latency_count_ + 1, latency_ns_.size());
+    latency_us_.add(1e-3 * static_cast<double>(returned_ns - slot.pair_complete_ns));
     ++counters_.latency_samples;
   }
   return true;
@@ -151,12 +135,8 @@ PublisherStats LcmPublisher::stats() const {
   std::lock_guard lock(stats_mutex_);
   PublisherStats stats = counters_;
   stats.dropped = queue_.dropped();
-  if (latency_count_ > 0) {
-    percentile_scratch_.assign(latency_ns_.begin(),
-                               latency_ns_.begin() + static_cast<std::ptrdiff_t>(latency_count_));
-    stats.latency_p50_us = quantile(percentile_scratch_, 0.50) / 1000.0;
-    stats.latency_p99_us = quantile(percentile_scratch_, 0.99) / 1000.0;
-  }
+  stats.latency_p50_us = latency_us_.percentile(0.50);
+  stats.latency_p99_us = latency_us_.percentile(0.99);
   return stats;
 }
 

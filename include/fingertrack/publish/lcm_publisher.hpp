@@ -23,6 +23,7 @@
 
 #include "fingertrack/capture/bounded_queue.hpp"
 #include "fingertrack/capture/frame_source.hpp"
+#include "fingertrack/capture/sample_window.hpp"
 #include "fingertrack/core/types.hpp"
 #include "fingertrack/core/validation.hpp"
 
@@ -131,10 +132,7 @@ class LcmPublisher {
 
   mutable std::mutex stats_mutex_;
   PublisherStats counters_;
-  std::vector<TimeNs> latency_ns_;
-  std::size_t latency_next_ = 0;
-  std::size_t latency_count_ = 0;
-  mutable std::vector<TimeNs> percentile_scratch_;
+  SampleWindow latency_us_;
 };
 
 }  // namespace fingertrack
