@@ -32,10 +32,6 @@
 #include "fingertrack/vision/static_mask.hpp"
 
 namespace fingertrack {
-namespace {
-
-
-}  // namespace
 
 struct Daemon::Impl {
   DaemonConfig config;
