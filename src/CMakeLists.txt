@@ -12,7 +12,7 @@ add_subdirectory(evaluation)
 add_subdirectory(gesture)
 add_subdirectory(capture)
 # Layers of the daemon (issue 4); each is added once its directory exists.
-foreach(layer IN ITEMS v4l2 aravis sources lcmtypes publish daemon calibration)
+foreach(layer IN ITEMS v4l2 aravis sources lcmtypes publish daemon calibration rig chess viewer)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt")
     add_subdirectory(${layer})
   endif()

@@ -24,8 +24,14 @@ set(allowed_daemon core camera model vision stereo matching filter gesture pipel
 
 set(allowed_calibration core camera model vision stereo sim calibration)
 
+# Issue 6: the virtual GigE Vision rig (simulator frames served through Aravis's fake camera),
+# the chess demo's board logic (an LCM client of the daemon) and the viewer's drawing.
+set(allowed_rig core camera model vision sim capture sources rig)
+set(allowed_chess core camera lcmtypes publish chess)
+set(allowed_viewer core camera vision stereo lcmtypes publish viewer)
+
 set(layers core camera model vision stereo matching filter gesture pipeline sim evaluation
-    capture v4l2 aravis sources lcmtypes publish daemon calibration)
+    capture v4l2 aravis sources lcmtypes publish daemon calibration rig chess viewer)
 set(errors "")
 foreach(layer IN LISTS layers)
   file(GLOB_RECURSE files "${SOURCE_DIR}/src/${layer}/*.cpp" "${SOURCE_DIR}/src/${layer}/*.hpp"

@@ -2,7 +2,9 @@
 add_subdirectory(bench)
 add_subdirectory(sim)
 add_subdirectory(daemon)
-# fingertrack-calibrate (issue 5), once it exists.
-if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/calibrate/CMakeLists.txt")
-  add_subdirectory(calibrate)
-endif()
+# fingertrack-calibrate (issue 5), fingertrack-chess and fingertrack-view (issue 6), once they exist.
+foreach(tool IN ITEMS calibrate chess view)
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${tool}/CMakeLists.txt")
+    add_subdirectory(${tool})
+  endif()
+endforeach()
