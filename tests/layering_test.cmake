@@ -22,7 +22,7 @@ set(allowed_publish core camera model filter gesture vision stereo matching pipe
 set(allowed_daemon core camera model vision stereo matching filter gesture pipeline sim capture
     v4l2 aravis sources publish daemon)
 
-set(allowed_calibration core camera model vision stereo sim calibration)
+set(allowed_calibration core camera model vision stereo matching sim capture sources calibration)
 
 # Issue 6: the virtual GigE Vision rig (simulator frames served through Aravis's fake camera),
 # the chess demo's board logic (an LCM client of the daemon) and the viewer's drawing.
