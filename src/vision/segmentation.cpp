@@ -1,11 +1,17 @@
 #include "fingertrack/vision/segmentation.hpp"
 
+#include "fingertrack/vision/segmentation_kernels.hpp"
+
 #include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <limits>
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
 
 namespace fingertrack {
 
@@ -29,8 +35,7 @@ constexpr std::uint64_t kLowSevenBits = 0x7f7f7f7f7f7f7f7fULL;
 constexpr std::uint64_t kHighBits = 0x8080808080808080ULL;
 constexpr std::uint64_t kOnes = 0x0101010101010101ULL;
 
-/// Answers "does any byte of a word exceed the threshold" with exact per-byte results, so the
-/// first bright byte can be located from the mask. Adding (127 − t mod 128) to the low seven
+/// Answers "which bytes of a word exceed the threshold" exactly, without SIMD instructions. Adding (127 − t mod 128) to the low seven
 /// bits of each byte cannot carry into the next byte, and sets the byte's high bit exactly when
 /// those low bits exceed t mod 128; the byte's own high bit then decides whether that suffices
 /// (t ≥ 128) or is itself enough (t < 128).
@@ -50,41 +55,196 @@ class BrightByteMask {
   bool high_threshold_;
 };
 
-/// Byte offset of the lowest-addressed flagged byte of a non-zero mask.
-int firstFlaggedByte(std::uint64_t mask) {
-  if constexpr (std::endian::native == std::endian::little) {
-    return std::countr_zero(mask) / 8;
-  } else {
-    return std::countl_zero(mask) / 8;
-  }
+/// Packs the high bit of each byte of a word (a BrightByteMask result) into eight bits, the
+/// lowest-addressed byte into bit 0. Each flag at bit 8i + 7 is shifted to 8i, then the multiply
+/// moves it to bit 56 + i; no two partial products land on the same bit, so nothing carries.
+std::uint64_t packFlags(std::uint64_t flagged) {
+  return ((flagged >> 7) * 0x0102040810204080ULL) >> 56;
 }
 
-/// Finds the runs of pixels brighter than `threshold` in one row and appends them.
-void findRuns(const std::uint8_t* row, int width, int y, int threshold, const BrightByteMask& mask,
-              SegmentScratch& s) {
-  const auto bright = [&](int x) { return row[x] > threshold; };
-  int x = 0;
-  while (x < width) {
-    // Skip dark pixels a word at a time; bright pixels are rare in IR tracking images.
-    while (x + 8 <= width) {
-      std::uint64_t word;
-      std::memcpy(&word, row + x, sizeof word);
-      const std::uint64_t flagged = mask(word);
-      if (flagged != 0) {
-        x += firstFlaggedByte(flagged);
-        break;
-      }
-      x += 8;
+/// Turns bit masks of bright pixels (bit i = pixel base + i) into runs of one row, a run open
+/// across mask boundaries carried from one mask to the next.
+class RunAppender {
+ public:
+  RunAppender(SegmentScratch& s, int y) : s_(s), y_(y) {}
+
+  void feed(std::uint64_t bright, int base) {
+    if (open_start_ >= 0) {
+      const std::uint64_t dark = ~bright;
+      if (dark == 0) return;
+      const int end = std::countr_zero(dark);
+      add(open_start_, base + end - 1);
+      open_start_ = -1;
+      bright &= ~0ULL << end;  // end < 64: dark has a set bit
     }
-    while (x < width && !bright(x)) ++x;
-    if (x >= width) break;
-    const int start = x;
-    while (x < width && bright(x)) ++x;
-    s.run_start.push_back(start);
-    s.run_end.push_back(x - 1);
-    s.run_row.push_back(y);
-    const int index = static_cast<int>(s.parent.size());
-    s.parent.push_back(index);
+    while (bright != 0) {
+      const int start = std::countr_zero(bright);
+      const std::uint64_t dark = ~bright & (~0ULL << start);
+      if (dark == 0) {
+        open_start_ = base + start;
+        return;
+      }
+      const int end = std::countr_zero(dark);
+      add(base + start, base + end - 1);
+      bright &= ~0ULL << end;
+    }
+  }
+
+  /// Pixels from x on are dark (or past the row's end).
+  void closeBefore(int x) {
+    if (open_start_ >= 0) {
+      add(open_start_, x - 1);
+      open_start_ = -1;
+    }
+  }
+
+ private:
+  void add(int start, int end) {
+    s_.run_start.push_back(start);
+    s_.run_end.push_back(end);
+    s_.run_row.push_back(y_);
+    const int index = static_cast<int>(s_.parent.size());
+    s_.parent.push_back(index);
+  }
+
+  SegmentScratch& s_;
+  int y_;
+  int open_start_ = -1;
+};
+
+/// Bright mask of fewer than 64 pixels, one at a time (the rows' tails of the scalar and AVX2
+/// kernels).
+std::uint64_t tailMask(const std::uint8_t* pixels, int count, int threshold) {
+  std::uint64_t bright = 0;
+  for (int i = 0; i < count; ++i) {
+    bright |= static_cast<std::uint64_t>(pixels[i] > threshold) << i;
+  }
+  return bright;
+}
+
+constexpr int kMaskPixels = 64;
+
+/// Appends the runs of pixels brighter than `threshold` in one row, scanning 64 pixels per mask.
+using RowScanner = void (*)(const std::uint8_t* row, int width, int y, int threshold,
+                            SegmentScratch& s);
+
+/// Portable kernel: eight words per mask; the flags of all eight are ORed first so that a dark
+/// stretch costs one test per 64 pixels.
+void scanRowScalar(const std::uint8_t* row, int width, int y, int threshold, SegmentScratch& s) {
+  const BrightByteMask mask(threshold);
+  RunAppender runs(s, y);
+  int x = 0;
+  for (; x + kMaskPixels <= width; x += kMaskPixels) {
+    std::uint64_t flags[8];
+    std::uint64_t any = 0;
+    for (int k = 0; k < 8; ++k) {
+      std::uint64_t word;
+      std::memcpy(&word, row + x + 8 * k, sizeof word);
+      flags[k] = mask(word);
+      any |= flags[k];
+    }
+    if (any == 0) {
+      runs.closeBefore(x);
+      continue;
+    }
+    std::uint64_t bright = 0;
+    if constexpr (std::endian::native == std::endian::little) {
+      for (int k = 0; k < 8; ++k) bright |= packFlags(flags[k]) << (8 * k);
+    } else {
+      bright = tailMask(row + x, kMaskPixels, threshold);
+    }
+    runs.feed(bright, x);
+  }
+  if (x < width) runs.feed(tailMask(row + x, width - x, threshold), x);
+  runs.closeBefore(width);
+}
+
+#if defined(__x86_64__) || defined(__i386__)
+#define FT_SEGMENT_X86 1
+
+__attribute__((target("avx2"))) inline __m256i loadAvx2(const std::uint8_t* p) {
+  return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p));
+}
+
+/// v > t as a bit mask, for t ≤ 254: max(v, t + 1) == v.
+__attribute__((target("avx2"))) inline std::uint64_t brightMaskAvx2(__m256i low, __m256i high,
+                                                                     __m256i above) {
+  const auto low_bits = static_cast<std::uint32_t>(
+      _mm256_movemask_epi8(_mm256_cmpeq_epi8(_mm256_max_epu8(low, above), low)));
+  const auto high_bits = static_cast<std::uint32_t>(
+      _mm256_movemask_epi8(_mm256_cmpeq_epi8(_mm256_max_epu8(high, above), high)));
+  return static_cast<std::uint64_t>(low_bits) | (static_cast<std::uint64_t>(high_bits) << 32);
+}
+
+/// 128 pixels per step: the byte-wise maximum of four vectors is tested against the threshold
+/// with one saturating subtraction, so a dark step costs four loads and five cheap operations.
+__attribute__((target("avx2"))) void scanRowAvx2(const std::uint8_t* row, int width, int y,
+                                                 int threshold, SegmentScratch& s) {
+  const __m256i at = _mm256_set1_epi8(static_cast<char>(threshold));
+  const __m256i above = _mm256_set1_epi8(static_cast<char>(threshold + 1));
+  RunAppender runs(s, y);
+  int x = 0;
+  for (; x + 2 * kMaskPixels <= width; x += 2 * kMaskPixels) {
+    const __m256i v0 = loadAvx2(row + x), v1 = loadAvx2(row + x + 32);
+    const __m256i v2 = loadAvx2(row + x + 64), v3 = loadAvx2(row + x + 96);
+    const __m256i peak = _mm256_max_epu8(_mm256_max_epu8(v0, v1), _mm256_max_epu8(v2, v3));
+    const __m256i excess = _mm256_subs_epu8(peak, at);
+    if (_mm256_testz_si256(excess, excess)) {
+      runs.closeBefore(x);
+      continue;
+    }
+    runs.feed(brightMaskAvx2(v0, v1, above), x);
+    runs.feed(brightMaskAvx2(v2, v3, above), x + kMaskPixels);
+  }
+  if (x + kMaskPixels <= width) {
+    runs.feed(brightMaskAvx2(loadAvx2(row + x), loadAvx2(row + x + 32), above), x);
+    x += kMaskPixels;
+  }
+  if (x < width) runs.feed(tailMask(row + x, width - x, threshold), x);
+  runs.closeBefore(width);
+}
+
+/// As the AVX2 kernel with 64-byte vectors, whose compare yields the bit mask directly; the
+/// row's tail is one masked load (masked-out bytes are never read, so it cannot fault).
+__attribute__((target("avx512f,avx512bw"))) void scanRowAvx512(const std::uint8_t* row, int width,
+                                                               int y, int threshold,
+                                                               SegmentScratch& s) {
+  const __m512i at = _mm512_set1_epi8(static_cast<char>(threshold));
+  RunAppender runs(s, y);
+  int x = 0;
+  for (; x + 2 * kMaskPixels <= width; x += 2 * kMaskPixels) {
+    const __m512i v0 = _mm512_loadu_si512(row + x);
+    const __m512i v1 = _mm512_loadu_si512(row + x + kMaskPixels);
+    const __m512i peak = _mm512_max_epu8(v0, v1);
+    if (_mm512_cmpgt_epu8_mask(peak, at) == 0) {
+      runs.closeBefore(x);
+      continue;
+    }
+    runs.feed(_mm512_cmpgt_epu8_mask(v0, at), x);
+    runs.feed(_mm512_cmpgt_epu8_mask(v1, at), x + kMaskPixels);
+  }
+  if (x + kMaskPixels <= width) {
+    runs.feed(_mm512_cmpgt_epu8_mask(_mm512_loadu_si512(row + x), at), x);
+    x += kMaskPixels;
+  }
+  if (x < width) {
+    const __mmask64 valid = (1ULL << (width - x)) - 1;  // width − x < 64
+    runs.feed(_mm512_mask_cmpgt_epu8_mask(valid, _mm512_maskz_loadu_epi8(valid, row + x), at), x);
+  }
+  runs.closeBefore(width);
+}
+#endif
+
+RowScanner rowScanner(SegmentKernel kernel) {
+  switch (kernel) {
+#ifdef FT_SEGMENT_X86
+    case SegmentKernel::kAvx2:
+      return scanRowAvx2;
+    case SegmentKernel::kAvx512:
+      return scanRowAvx512;
+#endif
+    default:
+      return scanRowScalar;
   }
 }
 
@@ -225,8 +385,56 @@ bool passesLimits(const Blob& blob, const SegmentOptions& options) {
 
 }  // namespace
 
+bool segmentKernelSupported(SegmentKernel kernel) {
+  switch (kernel) {
+    case SegmentKernel::kAuto:
+    case SegmentKernel::kScalar:
+      return true;
+#ifdef FT_SEGMENT_X86
+    case SegmentKernel::kAvx2:
+      return __builtin_cpu_supports("avx2");
+    case SegmentKernel::kAvx512:
+      return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw");
+#endif
+    default:
+      return false;
+  }
+}
+
+SegmentKernel bestSegmentKernel() {
+  static const SegmentKernel best = [] {
+    for (const SegmentKernel kernel : {SegmentKernel::kAvx512, SegmentKernel::kAvx2}) {
+      if (segmentKernelSupported(kernel)) return kernel;
+    }
+    return SegmentKernel::kScalar;
+  }();
+  return best;
+}
+
+const char* segmentKernelName(SegmentKernel kernel) {
+  switch (kernel) {
+    case SegmentKernel::kScalar:
+      return "scalar";
+    case SegmentKernel::kAvx2:
+      return "avx2";
+    case SegmentKernel::kAvx512:
+      return "avx512";
+    default:
+      return "auto";
+  }
+}
+
 void segment(const ImageView& image, const SegmentOptions& options, SegmentScratch& s,
              std::vector<Blob>& out) {
+  segmentWith(SegmentKernel::kAuto, image, options, s, out);
+}
+
+void segmentWith(SegmentKernel kernel, const ImageView& image, const SegmentOptions& options,
+                 SegmentScratch& s, std::vector<Blob>& out) {
+  if (kernel == SegmentKernel::kAuto || !segmentKernelSupported(kernel)) {
+    kernel = bestSegmentKernel();
+  }
+  const RowScanner scan_row = rowScanner(kernel);
   out.clear();
   s.run_start.clear();
   s.run_end.clear();
@@ -237,12 +445,11 @@ void segment(const ImageView& image, const SegmentOptions& options, SegmentScrat
   if (image.empty()) return;
 
   const int threshold = std::clamp(options.threshold, 0, 254);
-  const BrightByteMask mask(threshold);
 
   int previous_begin = 0;
   for (int y = 0; y < image.height_px; ++y) {
     const int current_begin = static_cast<int>(s.run_start.size());
-    findRuns(image.row(y), image.width_px, y, threshold, mask, s);
+    scan_row(image.row(y), image.width_px, y, threshold, s);
     const int current_end = static_cast<int>(s.run_start.size());
     connectToPreviousRow(s, previous_begin, current_begin, current_end);
     previous_begin = current_begin;

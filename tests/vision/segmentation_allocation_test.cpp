@@ -1,0 +1,52 @@
+// segment() allocates nothing once its scratch and output have grown to the scene, with every
+// kernel. A binary of its own, because it replaces malloc for the whole process.
+#include <gtest/gtest.h>
+
+#include <vector>
+
+#include "fingertrack/sim/simulator.hpp"
+#include "fingertrack/vision/segmentation_kernels.hpp"
+
+#include "../support/malloc_counter.hpp"
+
+namespace fingertrack {
+namespace {
+
+TEST(SegmentationAllocation, NothingPerFrameOnceGrown) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
+#endif
+  sim::ScenarioSpec spec = sim::scenarioByName("clutter20");
+  spec.frames = 8;
+  sim::Simulator simulator(sim::makeRig(), GloveModel{}, spec);
+  std::vector<Image> frames;
+  std::vector<Image> images;
+  sim::FrameTruth truth;
+  for (int i = 0; i < spec.frames; ++i) {
+    simulator.render(i, images, truth);
+    frames.insert(frames.end(), images.begin(), images.end());
+  }
+  for (const SegmentKernel kernel :
+       {SegmentKernel::kScalar, SegmentKernel::kAvx2, SegmentKernel::kAvx512, SegmentKernel::kAuto}) {
+    SCOPED_TRACE(segmentKernelName(kernel));
+    SegmentScratch scratch;
+    std::vector<Blob> blobs;
+    // Growing to the scene: every frame once.
+    for (const Image& frame : frames) segmentWith(kernel, frame.view(), SegmentOptions{}, scratch, blobs);
+    g_allocations = 0;
+    g_counting = true;
+    std::size_t found = 0;
+    for (int round = 0; round < 3; ++round) {
+      for (const Image& frame : frames) {
+        segmentWith(kernel, frame.view(), SegmentOptions{}, scratch, blobs);
+        found += blobs.size();
+      }
+    }
+    g_counting = false;
+    EXPECT_EQ(g_allocations.load(), 0);
+    EXPECT_GE(found, 3 * frames.size() * 4) << "the frames must hold the glove's markers";
+  }
+}
+
+}  // namespace
+}  // namespace fingertrack
