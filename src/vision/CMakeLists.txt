@@ -1,1 +1,2 @@
-ft_add_library(ft_vision SOURCES segmentation.cpp static_mask.cpp DEPS ft_core)
+ft_add_library(ft_vision SOURCES segmentation.cpp pair_segmenter.cpp static_mask.cpp
+               DEPS ft_core Threads::Threads)

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "fingertrack/sim/simulator.hpp"
+#include "fingertrack/vision/pair_segmenter.hpp"
 #include "fingertrack/vision/segmentation_kernels.hpp"
 
 #include "../support/malloc_counter.hpp"
@@ -46,6 +47,30 @@ TEST(SegmentationAllocation, NothingPerFrameOnceGrown) {
     EXPECT_EQ(g_allocations.load(), 0);
     EXPECT_GE(found, 3 * frames.size() * 4) << "the frames must hold the glove's markers";
   }
+}
+
+TEST(SegmentationAllocation, PairSegmenterNothingPerPairOnceGrown) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
+#endif
+  sim::ScenarioSpec spec = sim::scenarioByName("clutter20");
+  spec.frames = 6;
+  sim::Simulator simulator(sim::makeRig(), GloveModel{}, spec);
+  std::vector<std::vector<Image>> pairs(static_cast<size_t>(spec.frames));
+  sim::FrameTruth truth;
+  for (int i = 0; i < spec.frames; ++i) simulator.render(i, pairs[static_cast<size_t>(i)], truth);
+  PairSegmenter segmenter;  // the worker thread starts here, before counting
+  std::vector<Blob> out0, out1;
+  const auto all = [&] {
+    for (const auto& pair : pairs) segmenter.segment(pair[0].view(), pair[1].view(), SegmentOptions{}, out0, out1);
+  };
+  all();
+  g_allocations = 0;
+  g_counting = true;
+  for (int round = 0; round < 5; ++round) all();
+  g_counting = false;
+  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_EQ(segmenter.workerPairs() + segmenter.takenBackPairs(), 6 * spec.frames);
 }
 
 }  // namespace
