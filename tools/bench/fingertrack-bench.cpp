@@ -15,6 +15,8 @@
 #include "fingertrack/daemon/private_netns.hpp"
 #include "fingertrack/evaluation/accuracy.hpp"
 #include "latency.hpp"
+#include "calibration_bench.hpp"
+#include "perf.hpp"
 
 namespace {
 
@@ -152,6 +154,26 @@ int runAllCommand(const std::vector<std::string>& names, int frames, int nees_ru
   return 0;
 }
 
+int runPerfCommand(const bench::PerfOptions& options, const Outputs& out) {
+  const bench::PerfResult result = bench::runPerf(options);
+  std::cout << bench::perfTable(result);
+  const std::string machine = machineDescription();
+  if (!out.json.empty()) writeFile(out.json, bench::perfJson(result, machine));
+  if (!out.markdown.empty())
+    bench::writeBenchmarksDoc(out.markdown, machine, {{"Performance (issue 7)", bench::perfMarkdown(result)}});
+  return 0;
+}
+
+int runCalibrationCommand(const bench::CalibrationBenchOptions& options, const Outputs& out) {
+  const std::vector<bench::CalibrationBenchRun> runs = bench::runCalibrationBench(options);
+  std::cout << bench::calibrationTable(runs);
+  const std::string machine = machineDescription();
+  if (!out.json.empty()) writeFile(out.json, bench::calibrationJson(runs, machine));
+  if (!out.markdown.empty())
+    bench::writeBenchmarksDoc(out.markdown, machine, {{"Calibration (issue 5)", bench::calibrationMarkdown(runs)}});
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -167,6 +189,32 @@ int main(int argc, char** argv) {
   CLI::App* latency = app.add_subcommand(
       "latency", "the daemon in real time on pre-rendered frames: pair complete -> lcm_publish returned");
   CLI::App* all = app.add_subcommand("all", "accuracy, then latency (what docs/benchmarks.md holds)");
+  CLI::App* calibration = app.add_subcommand(
+      "calibration", "stereo self-calibration on simulated waves with glove and wand captures (issue 5)");
+  bench::CalibrationBenchOptions calibration_options;
+  calibration->add_option("--json", out.json, "write the results as JSON to this file");
+  calibration->add_option("--markdown", out.markdown, "write the Calibration section of docs/benchmarks.md-style Markdown");
+  calibration->add_option("--scenario", calibration_options.scenarios,
+                          "converging, converging_glove or near_parallel (repeatable; default: all)");
+  calibration->add_option("--samples", calibration_options.samples, "wave samples")->capture_default_str();
+  calibration->add_option("--glove-frames", calibration_options.glove_frames, "glove capture frames")->capture_default_str();
+  calibration->add_option("--wand-frames", calibration_options.wand_frames, "wand capture frames")->capture_default_str();
+  calibration->add_option("--noise-px", calibration_options.noise_px, "centroid noise, pixels")->capture_default_str();
+  calibration->add_option("--outlier-fraction", calibration_options.outlier_fraction, "share of gross outliers")
+      ->capture_default_str();
+  calibration->add_option("--seed", calibration_options.seed, "simulation seed")->capture_default_str();
+  CLI::App* perf = app.add_subcommand(
+      "perf", "segmentation vs OpenCV vs a memory read, and the full pair, on cold frames");
+  bench::PerfOptions perf_options;
+  perf->add_option("--json", out.json, "write the results as JSON to this file");
+  perf->add_option("--markdown", out.markdown, "write the Performance section of docs/benchmarks.md-style Markdown");
+  perf->add_option("--ring-mib", perf_options.ring_mib, "frame ring size, MiB (0: 4 x the last-level cache)");
+  perf->add_option("--repeats", perf_options.repeats, "passes per method")->capture_default_str();
+  perf->add_option("--distinct-pairs", perf_options.distinct_pairs, "rendered pairs per configuration")
+      ->capture_default_str();
+  perf->add_option("--opencv-stride", perf_options.opencv_stride, "OpenCV baselines on every n-th frame")
+      ->capture_default_str();
+  perf->add_flag("!--no-tables", perf_options.tables, "skip the resolution and clutter tables");
   for (CLI::App* command : {static_cast<CLI::App*>(&app), accuracy, latency, all}) {
     command->add_option("--json", out.json, "write the results as JSON to this file");
     command->add_option("--markdown", out.markdown,
@@ -216,6 +264,8 @@ int main(int argc, char** argv) {
     return 1;
   }
   try {
+    if (perf->parsed()) return runPerfCommand(perf_options, out);
+    if (calibration->parsed()) return runCalibrationCommand(calibration_options, out);
     if (latency->parsed()) return runLatencyCommand(latency_options, out);
     if (all->parsed()) return runAllCommand(names, frames, nees_runs, latency_options, out);
     return runAccuracyCommand(names, frames, nees_runs, out);
