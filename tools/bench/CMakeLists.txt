@@ -12,6 +12,12 @@ if(FT_BUILD_TESTS)
       -DBENCH=$<TARGET_FILE:fingertrack-bench>
       -DOUT=${CMAKE_CURRENT_BINARY_DIR}/latency_smoke
       -P ${CMAKE_CURRENT_SOURCE_DIR}/latency_smoke.cmake)
+  # The same for `fingertrack-bench perf`: keys present and finite, tables filled, no timing asserted.
+  add_test(NAME bench_perf_smoke
+    COMMAND ${CMAKE_COMMAND}
+      -DBENCH=$<TARGET_FILE:fingertrack-bench>
+      -DOUT=${CMAKE_CURRENT_BINARY_DIR}/perf_smoke
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/perf_smoke.cmake)
 endif()
 
 # Users benchmark the tracker on their own replays without a build tree.
