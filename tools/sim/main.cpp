@@ -1,5 +1,5 @@
 // fingertrack-sim: renders simulated scenarios into replay directories, plays them live through
-// the reconstruction pipeline, lists the scenarios and compares the simulator's look with real IR frames (docs/simulator.md, docs/realism.md).
+// the reconstruction pipeline, serves them as GigE Vision cameras, lists the scenarios and compares the simulator's look with real IR frames (docs/simulator.md, docs/realism.md).
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -12,6 +12,7 @@
 #include "fingertrack/sim/simulator.hpp"
 #include "live.hpp"
 #include "realism.hpp"
+#include "serve.hpp"
 
 namespace {
 
@@ -84,6 +85,9 @@ int main(int argc, char** argv) {
   live->add_option("--seconds", live_options.seconds, "stop after this many seconds (default: run until Ctrl-C)")
       ->check(CLI::Range(0.0, 1e7));
 
+  ServeOptions serve_options;
+  CLI::App* serve = addServeCommand(app, serve_options);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -109,6 +113,8 @@ int main(int argc, char** argv) {
       printStats(simulator);
     } else if (*live) {
       runLive(live_options);
+    } else if (*serve) {
+      runServe(serve_options);
     } else if (*real) {
       writeRealismReport(realism, std::cout);
     }
