@@ -8,6 +8,8 @@ namespace fingertrack {
 namespace {
 constexpr std::uint64_t kLegacyIdRange = 0x10000;
 constexpr std::uint64_t kLegacyIdMax = kLegacyIdRange - 1;
+/// Ids at most this far behind the last are late buffers; further back, a restarted counter.
+constexpr std::uint64_t kLateWindow = 256;
 }  // namespace
 
 BlockIdTracker::Step BlockIdTracker::next(std::uint64_t frame_id) noexcept {
@@ -18,6 +20,10 @@ BlockIdTracker::Step BlockIdTracker::next(std::uint64_t frame_id) noexcept {
     sequence_ = static_cast<std::int64_t>(frame_id);
     return {sequence_, 0};
   }
+  // A buffer Aravis kept waiting for resent packets is handed out after newer ones: an older
+  // id, no new frame and no restart (its absence was counted when the newer one came).
+  if (frame_id < last_id_ && last_id_ - frame_id <= kLateWindow)
+    return {sequence_ - static_cast<std::int64_t>(last_id_ - frame_id), 0};
   std::uint64_t advance = 0;
   const bool legacy_wrap = last_id_ <= kLegacyIdMax && frame_id < last_id_ &&
                            last_id_ - frame_id > kLegacyIdRange / 2;

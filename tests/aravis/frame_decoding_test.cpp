@@ -68,6 +68,16 @@ TEST(BlockIdTracker, ARestartedCounterResynchronisesWithoutAHugeGap) {
   EXPECT_EQ(steps[3].sequence, 503);
 }
 
+TEST(BlockIdTracker, ALateBufferTakesItsOwnPlaceAndShiftsNothing) {
+  // 102 waited for resends and came after 103 and 104.
+  const auto steps = feed({101, 103, 104, 102, 105});
+  EXPECT_EQ(steps[1].dropped_before, 1);
+  EXPECT_EQ(steps[3].sequence, 102);
+  EXPECT_EQ(steps[3].dropped_before, 0);
+  EXPECT_EQ(steps[4].sequence, 105);
+  EXPECT_EQ(steps[4].dropped_before, 0);
+}
+
 TEST(CopyMonoToGrey8, Mono8RowsWithPaddingArePacked) {
   const std::vector<std::uint8_t> data = {1, 2, 3, 99, 4, 5, 6, 99};
   Image out;

@@ -11,7 +11,8 @@ namespace fingertrack {
 /// Turns the device's frame ids into a monotonic sequence and counts the frames skipped.
 /// GigE Vision 1.x block ids are 16 bit and skip 0 on wrap (65535 → 1); GigE Vision 2 extended
 /// ids and USB3 Vision ids are 64 bit. A camera that does send id 0 after a wrap (Aravis's own
-/// fake camera) is recognised by it and not charged a dropped frame.
+/// fake camera) is recognised by it and not charged a dropped frame. An id a little behind the
+/// last (a buffer that waited for resends) gets its own place in the sequence, no drop.
 class BlockIdTracker {
  public:
   struct Step {
