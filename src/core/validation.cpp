@@ -1,5 +1,7 @@
 #include "fingertrack/core/validation.hpp"
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstdio>
 
@@ -11,6 +13,17 @@ std::string formatValue(double value) {
   char buffer[64];
   std::snprintf(buffer, sizeof buffer, "%.10g", value);
   return buffer;
+}
+
+std::string joinWithCommas(const std::vector<std::string>& words) {
+  std::string joined;
+  for (const std::string& word : words) joined += (joined.empty() ? "" : ", ") + word;
+  return joined;
+}
+
+Checks& Checks::oneOf(std::string_view key, const std::string& value, const std::vector<std::string>& allowed) {
+  return require(std::find(allowed.begin(), allowed.end(), value) != allowed.end(), key, value,
+                 "must be one of " + joinWithCommas(allowed));
 }
 
 Checks& Checks::require(bool ok, std::string_view key, std::string value, std::string_view rule) {

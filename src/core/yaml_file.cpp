@@ -1,8 +1,9 @@
 #include "fingertrack/core/yaml_file.hpp"
 
-#include <cstdio>
-
 #include <cmath>
+#include <fstream>
+#include <iterator>
+#include <regex>
 
 #include <opencv2/core.hpp>
 
@@ -36,20 +37,25 @@ YamlMap::YamlMap(std::shared_ptr<Shared> shared, cv::FileNode node, std::string 
 YamlMap YamlMap::openFile(const std::string& path) {
   auto shared = std::make_shared<Shared>();
   shared->file = path;
-  // OpenCV logs its own line for a file it cannot open; ours is the one the user needs.
-  if (std::FILE* probe = std::fopen(path.c_str(), "r")) {
-    std::fclose(probe);
-  } else {
-    throw InputError(path, "", "", "cannot be opened (missing or unreadable file)");
-  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, "", "", "cannot be opened (missing or unreadable file)");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // OpenCV insists on its "%YAML:1.0" directive; people write plain YAML, so supply it.
+  const bool directive_added = text.rfind("%YAML", 0) != 0;
+  if (directive_added) text = "%YAML:1.0\n" + text;
   try {
-    if (!shared->storage.open(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_YAML)) {
-      throw InputError(path, "", "", "cannot be opened (missing or unreadable file)");
-    }
+    shared->storage.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
   } catch (const cv::Exception& e) {
-    const std::string message = e.msg.substr(0, e.msg.find('\n'));
-    throw InputError(path, "", "", "is not valid YAML (" + message + ")");
+    // OpenCV's parser reports "(LINE): reason" somewhere inside its message.
+    static const std::regex where(R"(\((\d+)\): ([^'\n]+))");
+    std::smatch match;
+    if (std::regex_search(e.msg, match, where)) {
+      const int line = std::stoi(match[1].str()) - (directive_added ? 1 : 0);
+      throw InputError(path, "line " + std::to_string(line), "", "is not valid YAML (" + match[2].str() + ")");
+    }
+    throw InputError(path, "", "", "is not valid YAML (" + e.err + ")");
   }
+  if (!shared->storage.isOpened()) throw InputError(path, "", "", "is not valid YAML");
   cv::FileNode root = shared->storage.root();
   if (!root.isMap()) throw InputError(path, "", "", "must be a YAML map of keys");
   return YamlMap(shared, root, "");

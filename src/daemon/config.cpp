@@ -27,7 +27,7 @@ std::vector<Field> fields(DaemonConfig& c) {
   ReconstructionOptions& r = c.tracker.reconstruction;
   FilterOptions& f = c.tracker.filter;
   return {
-      {"source.spec", &c.source, "sim | replay:DIR | blobs:FILE | aravis:CAM0,CAM1 | v4l2:/dev/videoA,/dev/videoB"},
+      {"source.spec", &c.source, "sim[:SCENARIO] | replay:DIR | blobs:FILE | aravis:CAM0,CAM1 | v4l2:/dev/videoA,/dev/videoB"},
       {"source.sim.scenario", &c.sim.scenario, "simulated motion (fingertrack-sim list); the script repeats endlessly"},
       {"source.sim.fps_hz", &c.sim.fps_hz, "simulated frame rate; 0 keeps the scenario's (120)"},
       {"source.sim.rate", &c.sim.rate, "0 = as fast as possible, 1 = real time"},
@@ -201,8 +201,10 @@ Violations DaemonConfig::validate() const {
                  "source.aravis.software_trigger_hz", formatValue(aravis_software_trigger_hz),
                  "must be > 0 with trigger: software (the daemon fires the trigger)");
   const std::vector<std::string> scenarios = sim::scenarioNames();
-  checks.require(std::find(scenarios.begin(), scenarios.end(), sim.scenario) != scenarios.end(),
-                 "source.sim.scenario", sim.scenario, "must be a scenario of fingertrack-sim list");
+  checks.oneOf("source.sim.scenario", sim.scenario, scenarios);
+  if (source.rfind("sim:", 0) == 0)
+    checks.require(std::find(scenarios.begin(), scenarios.end(), source.substr(4)) != scenarios.end(),
+                   "source.spec", source, "sim:SCENARIO must name one of " + joinWithCommas(scenarios));
   Violations all = checks.take();
   appendPrefixed(all, aravis.validate(), "source.aravis.");
   appendPrefixed(all, v4l2.validate(), "source.v4l2.");

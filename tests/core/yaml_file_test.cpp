@@ -55,6 +55,27 @@ TEST(YamlMap, WrongTypeMissingKeyAndBrokenFileAreErrors) {
   EXPECT_THROW(YamlMap::openFile(writeTemp("broken", "%YAML:1.0\n---\na: [1, 2\n")), InputError);
 }
 
+TEST(YamlMap, ReadsPlainYamlWithoutOpenCvsDirective) {
+  const YamlMap file = YamlMap::openFile(writeTemp("plain", "# a comment\na: 2.5\nsub:\n  b: 7\n"));
+  EXPECT_DOUBLE_EQ(file.number("a"), 2.5);
+  EXPECT_DOUBLE_EQ(file.map("sub").number("b"), 7.0);
+}
+
+TEST(YamlMap, NamesTheLineOfASyntaxErrorInTheUsersOwnNumbering) {
+  for (const std::string& directive : {std::string(""), std::string("%YAML:1.0\n")}) {
+    const std::string path = writeTemp("badindent", directive + "a: 1\nb:\n  c: 1\n d: 2\n");
+    const int expected_line = directive.empty() ? 4 : 5;
+    try {
+      YamlMap::openFile(path);
+      ADD_FAILURE() << "accepted broken YAML";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.file(), path);
+      EXPECT_EQ(e.key(), "line " + std::to_string(expected_line)) << e.what();
+      EXPECT_NE(std::string(e.what()).find("is not valid YAML"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(YamlWriter, RoundTripsMatrices) {
   const auto path = (std::filesystem::temp_directory_path() / "ft_yaml_written.yaml").string();
   Eigen::MatrixXd m(2, 3);

@@ -19,6 +19,9 @@ using Violations = std::vector<Violation>;
 /// Formats a number the way error messages and effective-config dumps show it.
 std::string formatValue(double value);
 
+/// "a, b, c": the allowed words of a "must be one of" rule.
+std::string joinWithCommas(const std::vector<std::string>& words);
+
 /// Collects violations with short, uniform rule texts.
 class Checks {
  public:
@@ -28,6 +31,7 @@ class Checks {
   Checks& nonNegative(std::string_view key, double value);
   Checks& atLeast(std::string_view key, double value, double minimum);
   Checks& inRange(std::string_view key, double value, double lo, double hi);
+  Checks& oneOf(std::string_view key, const std::string& value, const std::vector<std::string>& allowed);
 
   const Violations& violations() const { return violations_; }
   Violations take() { return std::move(violations_); }
