@@ -93,7 +93,8 @@ struct VirtualRig::Impl {
     Impl* impl = nullptr;
     CameraIndex camera = 0;
     std::atomic<std::int64_t> last_index{-1};
-    std::atomic<std::int64_t> frames{0}, render_waits{0}, late_renders{0}, size_mismatches{0};
+    std::atomic<std::int64_t> frames{0}, missed_instants{0}, render_waits{0}, late_renders{0},
+        size_mismatches{0};
     ArvFakeCamera* fake = nullptr;
     // Touched by this camera's serving thread only.
     std::vector<Image> late_images;
@@ -260,7 +261,9 @@ void VirtualRig::Impl::fill(Feed& feed, ArvBuffer* buffer) noexcept {
     }
     std::memcpy(data, (*set)[static_cast<std::size_t>(feed.camera)].pixels.data(), bytes);
   }
-  feed.last_index.store(std::max(feed.last_index.load(), index));
+  const std::int64_t previous = feed.last_index.load();
+  if (previous >= 0 && index > previous + 1) feed.missed_instants += index - previous - 1;
+  feed.last_index.store(std::max(previous, index));
   ++feed.frames;
   std::lock_guard lock(render_mutex);
   served.notify_all();
@@ -399,6 +402,7 @@ VirtualCameraStats VirtualRig::stats(CameraIndex camera) const {
   const Impl::Feed& feed = impl_->feeds.at(static_cast<std::size_t>(camera));
   VirtualCameraStats s;
   s.frames = feed.frames;
+  s.missed_instants = feed.missed_instants;
   s.render_waits = feed.render_waits;
   s.late_renders = feed.late_renders;
   s.size_mismatches = feed.size_mismatches;

@@ -62,6 +62,9 @@ struct VirtualRigOptions {
 struct VirtualCameraStats {
   /// Frames filled (and then sent; packet loss drops packets, not frames).
   std::int64_t frames = 0;
+  /// Free run: frame instants the camera's thread woke too late for (it sends the next one;
+  /// the block ids show the gap, as a camera that skips an exposure shows it).
+  std::int64_t missed_instants = 0;
   /// Frames whose set was not rendered yet: the fill waited for the render thread.
   std::int64_t render_waits = 0;
   /// Frames whose set had left the ring: rendered on the serving path instead.
