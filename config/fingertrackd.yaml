@@ -1,7 +1,7 @@
 %YAML:1.0
 ---
 source:
-  # sim | replay:DIR | blobs:FILE | aravis:CAM0,CAM1 | v4l2:/dev/videoA,/dev/videoB
+  # sim[:SCENARIO] | replay:DIR | blobs:FILE | aravis:CAM0,CAM1 | v4l2:/dev/videoA,/dev/videoB
   spec: "sim"
   sim:
     # simulated motion (fingertrack-sim list); the script repeats endlessly

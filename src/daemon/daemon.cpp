@@ -26,12 +26,35 @@
 #include "fingertrack/publish/messages.hpp"
 #include "fingertrack/publish/step_publisher.hpp"
 #include "fingertrack/sim/sim_rig.hpp"
+#include "fingertrack/sim/simulator.hpp"
 #include "fingertrack/sources/replay_source.hpp"
 #include "fingertrack/sources/sim_source.hpp"
 #include "fingertrack/v4l2/v4l2_source.hpp"
 #include "fingertrack/vision/static_mask.hpp"
 
 namespace fingertrack {
+
+std::unique_ptr<FrameSource> openSource(const DaemonConfig& config, int camera_count) {
+  const SourceSpec spec = parseSourceSpec(config.source);
+  if (spec.kind == "sim") {
+    SimSourceOptions options = config.sim;
+    if (!spec.argument.empty()) options.scenario = spec.argument;
+    return std::make_unique<SimSource>(options);
+  }
+  if (spec.kind == "replay") {
+    ReplaySourceOptions options;
+    options.rate = config.replay_rate;
+    options.camera_count = camera_count;
+    return std::make_unique<ReplaySource>(spec.argument, options);
+  }
+  if (spec.kind == "aravis") {
+    AravisOptions options = config.aravis;
+    if (config.aravis_trigger) options.trigger = parseAravisTrigger(*config.aravis_trigger);
+    return openAravisSource(spec.items(), options);
+  }
+  if (spec.kind == "v4l2") return openV4l2Source(spec.items(), config.v4l2);
+  return nullptr;
+}
 
 struct Daemon::Impl {
   DaemonConfig config;
@@ -94,25 +117,15 @@ struct Daemon::Impl {
     rig = calibration.empty() ? sim::makeRig() : loadStereoCalibration(calibration);
     if (spec.kind == "blobs") checkBlobsLog();
     if (!glove_file.empty()) glove = loadGlove(glove_file);
-    tracker = std::make_unique<Tracker>(rig, glove, config.tracker);
 
-    if (spec.kind == "sim") {
-      source = std::make_unique<SimSource>(config.sim);
-    } else if (spec.kind == "replay") {
-      ReplaySourceOptions options;
-      options.rate = config.replay_rate;
-      options.camera_count = rig.cameraCount();
-      source = std::make_unique<ReplaySource>(spec.argument, options);
-    } else if (spec.kind == "aravis") {
-      AravisOptions options = config.aravis;
-      if (config.aravis_trigger) options.trigger = parseAravisTrigger(*config.aravis_trigger);
-      std::unique_ptr<AravisSource> cameras = openAravisSource(spec.items(), options);
-      if (options.trigger && options.trigger->mode == AravisTrigger::Mode::kSoftware)
-        software_trigger = cameras.get();
-      source = std::move(cameras);
-    } else if (spec.kind == "v4l2") {
-      source = openV4l2Source(spec.items(), config.v4l2);
-    }
+    source = openSource(config, rig.cameraCount());
+    if (auto* cameras = dynamic_cast<AravisSource*>(source.get()); cameras && config.aravis_trigger &&
+        parseAravisTrigger(*config.aravis_trigger)->mode == AravisTrigger::Mode::kSoftware)
+      software_trigger = cameras;
+    // A scenario may tilt the simulated rig (wave); track with the rig it renders.
+    if (auto* simulated = dynamic_cast<SimSource*>(source.get()); simulated && calibration.empty())
+      rig = simulated->simulator().rig();
+    tracker = std::make_unique<Tracker>(rig, glove, config.tracker);
     if (source && source->cameraCount() != rig.cameraCount())
       throw InputError(calibration.empty() ? "--calibration" : calibration, "cameras",
                        std::to_string(rig.cameraCount()),

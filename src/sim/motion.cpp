@@ -55,7 +55,7 @@ bool insideBox(const Vec3& p, const Vec3& centre, const Vec3& half) {
 
 }  // namespace
 
-MotionScript::MotionScript(const ScenarioSpec& spec) : spec_(spec) {
+MotionScript::MotionScript(const ScenarioSpec& spec, const Reachable& reachable) : spec_(spec) {
   throwIfInvalid("scenario " + spec.name, spec.validate());
   buildTremor();
   switch (spec_.motion) {
@@ -65,7 +65,7 @@ MotionScript::MotionScript(const ScenarioSpec& spec) : spec_(spec) {
       buildDrift();
       break;
     case MotionKind::kSweeps:
-      buildSweeps();
+      buildSweeps(reachable);
       break;
     case MotionKind::kFlexCycles:
       buildDrift();
@@ -132,7 +132,7 @@ void MotionScript::buildDrift() {
   }
 }
 
-void MotionScript::buildSweeps() {
+void MotionScript::buildSweeps(const Reachable& reachable) {
   Random rng(detail::hashKey(spec_.seed, detail::kStreamMotion));
   const double duration = spec_.durationSeconds() + 1.0;
   const Vec3& centre = spec_.hand_centre;
@@ -143,10 +143,12 @@ void MotionScript::buildSweeps() {
   while (t < duration) {
     Vec3 target = current;
     for (int attempt = 0; attempt < 32; ++attempt) {
-      Vec3 dir(rng.normal(), rng.normal(), 0.3 * rng.normal());
+      Vec3 dir(rng.normal(), rng.normal(), spec_.sweep_vertical_weight * rng.normal());
       if (dir.norm() < 1e-6) continue;
-      const Vec3 candidate = current + spec_.sweep_length * dir.normalized();
-      if (insideBox(candidate, centre, half)) {
+      Vec3 candidate = current + spec_.sweep_length * dir.normalized();
+      if (spec_.sweep_anywhere)
+        for (int k = 0; k < 3; ++k) candidate[k] = centre[k] + half[k] * rng.uniform(-1.0, 1.0);
+      if (insideBox(candidate, centre, half) && (!reachable || reachable(candidate))) {
         target = candidate;
         break;
       }
@@ -325,6 +327,12 @@ MotionSample MotionScript::sample(double t) const {
 }
 
 std::array<bool, kMarkerCount> MotionScript::hidden(int camera, double t) const {
+  if (spec_.single_marker) {
+    std::array<bool, kMarkerCount> all_but_p0{};
+    all_but_p0.fill(true);
+    all_but_p0[0] = false;
+    return all_but_p0;
+  }
   if (camera < 0 || camera > 1) return {};
   auto it = std::upper_bound(occlusions_.begin(), occlusions_.end(), t,
                              [](double x, const OcclusionInterval& o) { return x < o.start_s; });

@@ -34,7 +34,8 @@ Violations ScenarioSpec::validate() const {
   c.inRange("drift_speed", drift_speed, 0.0, 2.0);
   c.positive("sweep_peak_speed", sweep_peak_speed)
       .positive("sweep_peak_accel", sweep_peak_accel)
-      .positive("sweep_length", sweep_length);
+      .positive("sweep_length", sweep_length)
+      .inRange("sweep_vertical_weight", sweep_vertical_weight, 0.0, 2.0);
   c.inRange("alpha_rest_deg", alpha_rest_deg, 0.0, 110.0)
       .inRange("alpha_variation_deg", alpha_variation_deg, 0.0, 45.0)
       .inRange("beta_ratio", beta_ratio, 0.0, 1.5)
@@ -50,6 +51,9 @@ Violations ScenarioSpec::validate() const {
       .inRange("tremor_rms", tremor_rms, 0.0, 0.005);
   c.inRange("static_reflections", static_reflections, 0, 200)
       .inRange("glints_per_image", glints_per_image, 0, 200);
+  c.inRange("camera1_tilt_deg", camera1_tilt_deg, -45.0, 45.0)
+      .inRange("sweep_view_margin", sweep_view_margin, -1.0, 0.45)
+      .finite("sweep_min_height", sweep_min_height);
   for (const Violation& v : occlusion.validate()) c.require(false, v.key, v.value, v.rule);
   c.require(motion != MotionKind::kChess || !chess_moves.empty(), "chess_moves", "[]",
             "must list at least one move for the chess motion");
@@ -77,7 +81,7 @@ ScenarioSpec slowDrift(const std::string& name, std::uint64_t seed) {
 }  // namespace
 
 std::vector<std::string> scenarioNames() {
-  return {"static", "slow", "fast", "clutter20", "occlusion", "grab", "nograb", "chess"};
+  return {"static", "slow", "fast", "clutter20", "occlusion", "grab", "nograb", "chess", "wave"};
 }
 
 ScenarioSpec scenarioByName(const std::string& name) {
@@ -129,6 +133,26 @@ ScenarioSpec scenarioByName(const std::string& name) {
     s.alpha_bent_deg = 80.0;
     s.chess_moves = {"e2e4", "g8f6", "d2d4", "e7e6", "c2c4", "d7d5",
                      "b1c3", "f8b4", "g1f3", "b8c6", "c1g5", "h7h6"};
+    return s;
+  }
+  if (name == "wave") {
+    // One ball waved through the whole workspace for 30 s, as a user calibrating the rig would:
+    // isotropic sweeps at up to 2 m/s between targets drawn anywhere in the cameras' common view
+    // (6 px inside every image border, 2 cm above the table), the rig's camera 1 tilted so that
+    // one marker determines the focal lengths.
+    ScenarioSpec s = base(name, 109);
+    s.motion = MotionKind::kSweeps;
+    s.frames = 3600;
+    s.single_marker = true;
+    s.camera1_tilt_deg = 20.0;
+    s.hand_centre = Vec3(0.0, 0.0, 0.3);
+    s.motion_half_extent = Vec3(0.8, 0.8, 0.6);
+    s.sweep_anywhere = true;
+    s.sweep_peak_speed = 2.0;
+    s.sweep_peak_accel = 10.0;
+    s.sweep_vertical_weight = 1.0;
+    s.sweep_view_margin = 0.005;
+    s.sweep_min_height = 0.02;
     return s;
   }
   std::string names;

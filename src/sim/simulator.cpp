@@ -60,6 +60,30 @@ Violations RenderOptions::validate() const {
   return c.take();
 }
 
+namespace {
+
+Rig scenarioRig(Rig rig, const ScenarioSpec& spec) {
+  if (spec.camera1_tilt_deg != 0.0 && rig.cameraCount() > 1)
+    rig.camera(1).T_world_cam.linear() *=
+        Eigen::AngleAxisd(degToRad(spec.camera1_tilt_deg), Vec3::UnitX()).toRotationMatrix();
+  return rig;
+}
+
+/// Whether a sweep may aim at p (ScenarioSpec::sweep_view_margin).
+bool inCommonView(const Rig& rig, const ScenarioSpec& spec, const Vec3& p) {
+  if (spec.sweep_view_margin < 0.0) return true;
+  if (p.z() < spec.sweep_min_height) return false;
+  for (CameraIndex c = 0; c < rig.cameraCount(); ++c) {
+    const std::optional<Vec2> pixel = rig.project(c, p);
+    const CameraModel& model = rig.camera(c).model;
+    if (!pixel || !model.inImage(*pixel, spec.sweep_view_margin * std::max(model.width(), model.height())))
+      return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 bool FrameTruth::allVisible() const {
   for (const auto& camera : visible)
     for (bool v : camera)
@@ -68,7 +92,10 @@ bool FrameTruth::allVisible() const {
 }
 
 Simulator::Simulator(Rig rig, GloveModel glove, ScenarioSpec spec, RenderOptions options)
-    : rig_(std::move(rig)), glove_(std::move(glove)), script_(spec), options_(options) {
+    : rig_(scenarioRig(std::move(rig), spec)),
+      glove_(std::move(glove)),
+      script_(spec, [&](const Vec3& p) { return inCommonView(rig_, spec, p); }),
+      options_(options) {
   throwIfInvalid("rig", validateStereoRig(rig_));
   throwIfInvalid("glove", glove_.validate());
   throwIfInvalid("RenderOptions", options_.validate());

@@ -57,7 +57,10 @@ TEST(Scenarios, EveryNamedScenarioIsValidAndStatesRateAndExposure) {
     EXPECT_TRUE(spec.validate().empty()) << name;
     EXPECT_DOUBLE_EQ(spec.fps, 120.0);
     EXPECT_NEAR(spec.exposure_s, 0.001, 1e-12);
-    EXPECT_GE(spec.frames, 5000);
+    // The wave is a 30 s calibration capture, not a tracking run.
+    if (name != "wave") {
+      EXPECT_GE(spec.frames, 5000);
+    }
   }
 }
 

@@ -16,7 +16,7 @@
 namespace fingertrack {
 
 struct DaemonConfig {
-  /// sim | replay:DIR | blobs:FILE | aravis:CAM0,CAM1 | v4l2:/dev/videoA,/dev/videoB
+  /// sim[:SCENARIO] | replay:DIR | blobs:FILE | aravis:CAM0,CAM1 | v4l2:/dev/videoA,/dev/videoB
   std::string source = "sim";
   SimSourceOptions sim;
   /// replay: 0 = as fast as possible, 1 = real time.

@@ -10,9 +10,15 @@
 #include <memory>
 #include <string>
 
+#include "fingertrack/capture/frame_source.hpp"
 #include "fingertrack/daemon/config.hpp"
 
 namespace fingertrack {
+
+/// The frame source config.source names, configured from config (sim:SCENARIO overrides
+/// source.sim.scenario); nullptr for blobs:FILE, which holds blobs, not frames. Not started.
+/// Throws InputError for a bad spec or a source that cannot be opened.
+std::unique_ptr<FrameSource> openSource(const DaemonConfig& config, int camera_count);
 
 /// Why run() returned, mapped to the process exit code.
 enum class DaemonExit {

@@ -2,6 +2,7 @@
 // The scripted motion of a scenario: a pure function of (spec, time), deterministic given the
 // seed. MotionScript precomputes the segment lists once; sampleMotion() is the one-shot form.
 #include <array>
+#include <functional>
 #include <vector>
 
 #include "fingertrack/model/glove.hpp"
@@ -46,12 +47,16 @@ struct GrabInterval {
 
 class MotionScript {
  public:
+  /// Where the base may go: sweep targets that fail it are drawn again (the wave keeps its
+  /// marker in the cameras' common view). Empty = anywhere in the box.
+  using Reachable = std::function<bool(const Vec3& p_world)>;
+
   /// Throws InputError when the spec is invalid.
-  explicit MotionScript(const ScenarioSpec& spec);
+  explicit MotionScript(const ScenarioSpec& spec, const Reachable& reachable = {});
 
   MotionSample sample(double t_s) const;
   /// hidden[camera][marker] at time t (all false outside occlusion intervals and for cameras
-  /// beyond the second).
+  /// beyond the second; all but p0 in every camera for a single-marker scenario).
   std::array<bool, kMarkerCount> hidden(int camera, double t_s) const;
 
   const std::vector<OcclusionInterval>& occlusions() const { return occlusions_; }
@@ -71,7 +76,7 @@ class MotionScript {
   };
 
   void buildDrift();
-  void buildSweeps();
+  void buildSweeps(const Reachable& reachable);
   void buildFlexCycles();
   void buildChess();
   void buildOcclusions();

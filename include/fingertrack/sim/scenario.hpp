@@ -59,6 +59,10 @@ struct ScenarioSpec {
   double sweep_peak_speed = 1.5;
   double sweep_peak_accel = 20.0;
   double sweep_length = 0.2;
+  /// kSweeps: aim anywhere in the box (uniformly) instead of sweep_length away.
+  bool sweep_anywhere = false;
+  /// kSweeps: weight of the vertical component of a sweep's random direction (1 = isotropic).
+  double sweep_vertical_weight = 0.3;
 
   /// Flexion: α at rest and its slow variation; β = beta_ratio · α.
   double alpha_rest_deg = 30.0;
@@ -88,6 +92,18 @@ struct ScenarioSpec {
   int glints_per_image = 0;
 
   OcclusionSettings occlusion;
+
+  /// Only marker p0 is drawn (the others are hidden in every camera): a single reflective ball
+  /// waved through the workspace, as for the stereo self-calibration (docs/calibration.md).
+  bool single_marker = false;
+  /// kSweeps: sweep targets must project into every camera at least this far inside the image
+  /// (the share of the image size) and lie this high above the table; negative = no check.
+  double sweep_view_margin = -1.0;
+  double sweep_min_height = 0.0;
+  /// Camera 1 of the rig given to the Simulator is tilted by this much about its own x axis.
+  /// The default rig's optical axes meet, which leaves the focal lengths undetermined by a
+  /// single-marker wave; a tilt makes them skew (docs/calibration.md).
+  double camera1_tilt_deg = 0.0;
 
   /// kChess: moves in UCI notation ("e2e4"); repeated from the start when the script runs out.
   std::vector<std::string> chess_moves;

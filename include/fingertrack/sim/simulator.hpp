@@ -110,6 +110,7 @@ class Simulator {
   Simulator(Simulator&&) noexcept;
   Simulator& operator=(Simulator&&) noexcept;
 
+  /// The rig as rendered: the one given, with camera 1 tilted by the scenario's camera1_tilt_deg.
   const Rig& rig() const { return rig_; }
   const GloveModel& glove() const { return glove_; }
   const ScenarioSpec& spec() const { return script_.spec(); }
