@@ -1,5 +1,6 @@
 add_executable(fingertrack-calibrate main.cpp)
-target_link_libraries(fingertrack-calibrate PRIVATE ft_calibration CLI11::CLI11 ft_warnings)
+# ft_daemon opens the sources exactly as fingertrackd does; publish writes the blobs: log.
+target_link_libraries(fingertrack-calibrate PRIVATE ft_calibration ft_daemon CLI11::CLI11 ft_warnings)
 install(TARGETS fingertrack-calibrate RUNTIME DESTINATION bin)
 
 if(FT_BUILD_TESTS)
