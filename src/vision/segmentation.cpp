@@ -235,6 +235,11 @@ __attribute__((target("avx512f,avx512bw"))) void scanRowAvx512(const std::uint8_
 }
 #endif
 
+/// Rows are fetched this far ahead of the scan: the hardware prefetcher restarts at every 4 KiB
+/// page, and an explicit prefetch keeps DRAM busy across those restarts (measured: a few per cent
+/// for the SIMD kernels, a third of the time for the scalar one on cold frames).
+constexpr int kPrefetchRows = 4;
+
 RowScanner rowScanner(SegmentKernel kernel) {
   switch (kernel) {
 #ifdef FT_SEGMENT_X86
@@ -449,6 +454,10 @@ void segmentWith(SegmentKernel kernel, const ImageView& image, const SegmentOpti
   int previous_begin = 0;
   for (int y = 0; y < image.height_px; ++y) {
     const int current_begin = static_cast<int>(s.run_start.size());
+    if (y + kPrefetchRows < image.height_px) {
+      const std::uint8_t* ahead = image.row(y + kPrefetchRows);
+      for (int x = 0; x < image.width_px; x += 64) __builtin_prefetch(ahead + x);
+    }
     scan_row(image.row(y), image.width_px, y, threshold, s);
     const int current_end = static_cast<int>(s.run_start.size());
     connectToPreviousRow(s, previous_begin, current_begin, current_end);

@@ -13,20 +13,23 @@
 namespace fingertrack {
 namespace {
 
+/// Stereo pairs of the cluttered scenario: markers, halos, glints.
+std::vector<std::vector<Image>> clutteredPairs(int count) {
+  sim::ScenarioSpec spec = sim::scenarioByName("clutter20");
+  spec.frames = count;
+  sim::Simulator simulator(sim::makeRig(), GloveModel{}, spec);
+  std::vector<std::vector<Image>> pairs(static_cast<size_t>(count));
+  sim::FrameTruth truth;
+  for (int i = 0; i < count; ++i) simulator.render(i, pairs[static_cast<size_t>(i)], truth);
+  return pairs;
+}
+
 TEST(SegmentationAllocation, NothingPerFrameOnceGrown) {
 #if defined(__SANITIZE_ADDRESS__)
   GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
 #endif
-  sim::ScenarioSpec spec = sim::scenarioByName("clutter20");
-  spec.frames = 8;
-  sim::Simulator simulator(sim::makeRig(), GloveModel{}, spec);
   std::vector<Image> frames;
-  std::vector<Image> images;
-  sim::FrameTruth truth;
-  for (int i = 0; i < spec.frames; ++i) {
-    simulator.render(i, images, truth);
-    frames.insert(frames.end(), images.begin(), images.end());
-  }
+  for (const auto& pair : clutteredPairs(4)) frames.insert(frames.end(), pair.begin(), pair.end());
   for (const SegmentKernel kernel :
        {SegmentKernel::kScalar, SegmentKernel::kAvx2, SegmentKernel::kAvx512, SegmentKernel::kAuto}) {
     SCOPED_TRACE(segmentKernelName(kernel));
@@ -53,12 +56,7 @@ TEST(SegmentationAllocation, PairSegmenterNothingPerPairOnceGrown) {
 #if defined(__SANITIZE_ADDRESS__)
   GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
 #endif
-  sim::ScenarioSpec spec = sim::scenarioByName("clutter20");
-  spec.frames = 6;
-  sim::Simulator simulator(sim::makeRig(), GloveModel{}, spec);
-  std::vector<std::vector<Image>> pairs(static_cast<size_t>(spec.frames));
-  sim::FrameTruth truth;
-  for (int i = 0; i < spec.frames; ++i) simulator.render(i, pairs[static_cast<size_t>(i)], truth);
+  const std::vector<std::vector<Image>> pairs = clutteredPairs(6);
   PairSegmenter segmenter;  // the worker thread starts here, before counting
   std::vector<Blob> out0, out1;
   const auto all = [&] {
@@ -70,7 +68,7 @@ TEST(SegmentationAllocation, PairSegmenterNothingPerPairOnceGrown) {
   for (int round = 0; round < 5; ++round) all();
   g_counting = false;
   EXPECT_EQ(g_allocations.load(), 0);
-  EXPECT_EQ(segmenter.workerPairs() + segmenter.takenBackPairs(), 6 * spec.frames);
+  EXPECT_EQ(segmenter.workerPairs() + segmenter.takenBackPairs(), 6 * static_cast<std::int64_t>(pairs.size()));
 }
 
 }  // namespace

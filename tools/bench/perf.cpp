@@ -269,9 +269,9 @@ SegmentComparison compareSegmentation(FrameRing& ring, const PerfOptions& option
     std::vector<double> samples;
     for (std::int64_t s = first; s < c.ring_frames; s += stride) {
       const ImageView view = ring.view(s);
-      const auto start = Clock::now();
+      const double start = threadCpuMicroseconds();
       method(view);
-      samples.push_back(microsecondsBetween(start, Clock::now()));
+      samples.push_back(threadCpuMicroseconds() - start);
     }
     all.insert(all.end(), samples.begin(), samples.end());
     return median(samples);
@@ -280,6 +280,7 @@ SegmentComparison compareSegmentation(FrameRing& ring, const PerfOptions& option
     return [&, k](const ImageView& view) { segmentWith(k, view, segment_options, scratch, blobs); };
   };
   std::vector<double> floor_all, segment_all, scalar_all, avx2_all, avx512_all, ccws_all, contours_all;
+  std::vector<double> floor_hot_all, segment_hot_all;
   const std::int64_t stride = std::max(1, options.opencv_stride);
   for (int r = 0; r < options.repeats; ++r) {
     std::cerr << "." << std::flush;
@@ -297,6 +298,16 @@ SegmentComparison compareSegmentation(FrameRing& ring, const PerfOptions& option
     const std::int64_t first = r % stride;
     const double ccws_p50 = pass([&](const ImageView& v) { opencv.connectedComponents(v); }, first, stride, ccws_all);
     const double contours_p50 = pass([&](const ImageView& v) { opencv.contoursAndMoments(v); }, first, stride, contours_all);
+    constexpr int kHotCalls = 200;
+    for (int i = 0; i < kHotCalls; ++i) {
+      const ImageView hot = frames[0].view();
+      double start = threadCpuMicroseconds();
+      g_sink = memoryRead(hot);
+      floor_hot_all.push_back(threadCpuMicroseconds() - start);
+      start = threadCpuMicroseconds();
+      segment(hot, segment_options, scratch, blobs);
+      segment_hot_all.push_back(threadCpuMicroseconds() - start);
+    }
     c.vs_floor.push_back(ratio(segment_p50, floor_p50));
     c.speedup_vs_ccws.push_back(ratio(ccws_p50, segment_p50));
     c.speedup_vs_contours.push_back(ratio(contours_p50, segment_p50));
@@ -308,6 +319,8 @@ SegmentComparison compareSegmentation(FrameRing& ring, const PerfOptions& option
   c.segment_avx512 = spreadOf(avx512_all);
   c.ccws = spreadOf(ccws_all);
   c.contours = spreadOf(contours_all);
+  c.floor_hot = spreadOf(floor_hot_all);
+  c.segment_hot = spreadOf(segment_hot_all);
   c.blobs_per_frame = segmented > 0 ? static_cast<double>(blob_count) / static_cast<double>(segmented) : 0.0;
   return c;
 }
@@ -474,12 +487,14 @@ std::vector<Row> segmentationRows(const SegmentComparison& c) {
                            row("segment(), scalar kernel", c.segment_scalar)};
   if (c.has_avx2) rows.push_back(row("segment(), AVX2 kernel", c.segment_avx2));
   if (c.has_avx512) rows.push_back(row("segment(), AVX-512 kernel", c.segment_avx512));
+  rows.push_back(row("memory read, frame in cache", c.floor_hot));
+  rows.push_back(row("segment(), frame in cache", c.segment_hot));
   rows.push_back(row("threshold + connectedComponentsWithStats", c.ccws));
   rows.push_back(row("threshold + findContours + moments", c.contours));
   return rows;
 }
 
-const std::vector<std::string> kSegmentationHeader = {"method (cold 1280 × 1024)", "p50 µs", "p99 µs",
+const std::vector<std::string> kSegmentationHeader = {"method (cold 1280 × 1024)", "CPU p50 µs", "CPU p99 µs",
                                                       "p50 ÷ floor", "p50 ÷ segment()"};
 
 Row pairRow(const std::string& label, const PairRun& r) {
@@ -669,6 +684,11 @@ std::string perfJson(const PerfResult& r, const std::string& machine) {
       << "  \"pair_vs_floor_p99\": " << number(pairVsFloorP99(r.pair), 4) << ",\n"
       << "  \"pair_1core_p50_us\": " << number(r.pair.one_core.p50_us, 2) << ",\n"
       << "  \"pair_1core_p99_us\": " << number(r.pair.one_core.p99_us, 2) << ",\n"
+      << "  \"pair_1core_cpu_p50_us\": " << number(r.pair.one_core_cpu.p50_us, 2) << ",\n"
+      << "  \"pair_1core_cpu_p99_us\": " << number(r.pair.one_core_cpu.p99_us, 2) << ",\n"
+      << "  \"pair_cpu_vs_floor_p99\": " << number(ratio(r.pair.one_core_cpu.p99_us, r.pair.floor_pair.p50_us), 4) << ",\n"
+      << "  \"segment_hot_us\": " << number(c.segment_hot.p50_us, 2) << ",\n"
+      << "  \"floor_hot_us\": " << number(c.floor_hot.p50_us, 2) << ",\n"
       << "  \"pairs_per_s_1280\": " << number(r.pair.pairs_per_s, 1) << ",\n"
       << "  \"pairs_per_s_640\": " << number(r.pair_640.pairs_per_s, 1) << ",\n"
       << "  \"pair\": " << jsonPair(r.pair) << ",\n"
@@ -690,8 +710,10 @@ std::string perfMarkdown(const PerfResult& r) {
       << (r.ring_bytes >> 20) << " MiB (4 × the last-level cache of " << (r.llc_bytes >> 20)
       << " MiB that sysfs reports), " << r.options.repeats
       << " passes per method; the OpenCV baselines single-threaded, on every " << r.options.opencv_stride
-      << "th frame. The floor is one AVX2 read of every pixel. Ratios are medians of the per-pass ratios (range "
-         "in brackets). Load average (1 min) at the start: "
+      << "th frame. The floor is one AVX2 read of every pixel. Single frames are timed in the thread's CPU time "
+         "(cache-miss stalls count, preemption by other jobs does not: a 6 ms OpenCV call is preempted on a busy "
+         "machine far more often than a 0.1 ms one). Ratios are medians of the per-pass ratios (range in "
+         "brackets). Load average (1 min) at the start: "
       << number(r.load_average_1min, 2) << ", on a machine shared with other jobs.\n\n"
       << "Segmentation of one 1280 × 1024 frame (simulated, 4 markers + 4 glints, " << number(c.blobs_per_frame, 1)
       << " blobs found per frame): " << number(median(c.vs_floor), 2) << "× the memory read ["

@@ -34,6 +34,8 @@ struct SegmentComparison {
   std::int64_t ring_frames = 0;
   /// Per frame, over all repeats.
   Spread floor, segment, segment_scalar, segment_avx2, segment_avx512, ccws, contours;
+  /// One frame in cache, segmented (and read) again and again: the computation without DRAM.
+  Spread floor_hot, segment_hot;
   bool has_avx2 = false, has_avx512 = false;
   /// Per repeat: p50 ratios.
   std::vector<double> vs_floor, speedup_vs_ccws, speedup_vs_contours;
