@@ -32,6 +32,46 @@ const char* stateName(std::int8_t state) {
   }
 }
 
+/// Camera pixel the magnifier centres on: the pose's markers when the chain is drawn, else the
+/// blobs, else the image centre.
+Vec2 gloveCentre(const ViewerState& state, std::int64_t sequence, const pose_t* pose, const Rig* rig, CameraIndex camera,
+                 bool calibrated) {
+  Vec2 sum(0.0, 0.0);
+  int count = 0;
+  if (calibrated && pose != nullptr && pose->sequence == sequence && pose->tracking_state != pose_t::LOST) {
+    for (int m = 0; m < kMarkerCount; ++m)
+      if (const auto pixel = rig->project(camera, Vec3(pose->markers[m][0], pose->markers[m][1], pose->markers[m][2]))) {
+        sum += *pixel;
+        ++count;
+      }
+  }
+  if (count == 0)
+    for (const Vec2& blob : state.blobCentroids(sequence, camera)) {
+      sum += blob;
+      ++count;
+    }
+  if (count > 0) return sum / count;
+  const std::vector<const debug_image_t*> images = state.images(sequence);
+  const debug_image_t& image = *images[static_cast<std::size_t>(camera)];
+  return {0.5 * image.width * image.downsample, 0.5 * image.height * image.downsample};
+}
+
+/// The panel's region around `centre_px` (camera pixels), drawn `zoom` times larger in the
+/// magnifier row under it, overlays included.
+void magnify(cv::Mat& view, const PanelLayout& panel, const Vec2& centre_px, int row_y, int row_height, int zoom) {
+  const cv::Size source(std::min(panel.size.width, panel.size.width / zoom),
+                        std::min(panel.size.height, row_height / zoom));
+  const cv::Point2d centre = panel.toView(centre_px);
+  const int x = std::clamp(cvRound(centre.x) - source.width / 2, panel.origin.x,
+                           panel.origin.x + panel.size.width - source.width);
+  const int y = std::clamp(cvRound(centre.y) - source.height / 2, panel.origin.y,
+                           panel.origin.y + panel.size.height - source.height);
+  cv::Mat magnified;
+  cv::resize(view(cv::Rect(x, y, source.width, source.height)), magnified,
+             cv::Size(source.width * zoom, source.height * zoom), 0, 0, cv::INTER_NEAREST);
+  magnified.copyTo(view(cv::Rect(panel.origin.x, row_y, magnified.cols, magnified.rows)));
+}
+
 }  // namespace
 
 cv::Point2d PanelLayout::toView(const Vec2& camera_px) const {
@@ -191,7 +231,11 @@ double ViewerState::poseRateHz(TimeNs now_ns) const {
 
 Violations ViewOptions::validate() const {
   Checks c;
-  c.inRange("zoom", zoom, 1, 16).inRange("gap_px", gap_px, 0, 200).inRange("text_height_px", text_height_px, 40, 400);
+  c.inRange("zoom", zoom, 1, 16)
+      .inRange("gap_px", gap_px, 0, 200)
+      .inRange("magnifier_zoom", magnifier_zoom, 0, 16)
+      .inRange("magnifier_height_px", magnifier_height_px, 40, 1000)
+      .inRange("text_height_px", text_height_px, 40, 400);
   return c.take();
 }
 
@@ -222,7 +266,8 @@ cv::Mat composeView(const ViewerState& state, const Rig* rig, const Selection& s
     width = std::max(width, panel.origin.x + panel.size.width);
     height = std::max(height, panel.size.height);
   }
-  cv::Mat view(height + options.text_height_px, std::max(width, 640), CV_8UC3, cv::Scalar(32, 32, 32));
+  const int magnifier_px = options.magnifierRowPx();
+  cv::Mat view(height + magnifier_px + options.text_height_px, std::max(width, 640), CV_8UC3, cv::Scalar(32, 32, 32));
   const std::optional<std::int64_t> sequence = state.completeImageSequence();
   const pose_t* pose = state.pose(sequence);
   const auto cameras = static_cast<CameraIndex>(panels.size());
@@ -258,6 +303,11 @@ cv::Mat composeView(const ViewerState& state, const Rig* rig, const Selection& s
     }
   }
 
+  if (magnifier_px > 0 && sequence)
+    for (CameraIndex c = 0; c < cameras; ++c)
+      magnify(view, panels[static_cast<std::size_t>(c)], gloveCentre(state, *sequence, pose, rig, c, calibrated),
+              height, magnifier_px, options.magnifier_zoom);
+
   std::vector<std::string> lines;
   char line[256];
   if (pose != nullptr) {
@@ -292,7 +342,7 @@ cv::Mat composeView(const ViewerState& state, const Rig* rig, const Selection& s
   if (!calibrated) lines.emplace_back("no calibration for these cameras (--calibration FILE): no chain, no epipolar curves");
   if (!sequence) lines.emplace_back("no debug images yet (daemon: lcm.debug_image_rate_hz > 0)");
   for (std::size_t i = 0; i < lines.size(); ++i)
-    cv::putText(view, lines[i], {8, height + 18 + static_cast<int>(i) * 18}, cv::FONT_HERSHEY_SIMPLEX, 0.45,
+    cv::putText(view, lines[i], {8, height + magnifier_px + 18 + static_cast<int>(i) * 18}, cv::FONT_HERSHEY_SIMPLEX, 0.45,
                 kTextColour, 1, cv::LINE_AA);
   return view;
 }

@@ -181,6 +181,21 @@ TEST_F(ViewerCompose, BlobsChainAndEpipolarCurveWhereTheGeometrySays) {
     }
   ASSERT_NE(away, p2_in_1);
   EXPECT_TRUE(colourNear(view, panels[1].toView(away), kEpipolarColour, 1));
+  // The magnifier row under each panel repeats the glove's overlays, zoom² times the pixels.
+  const ViewOptions options;
+  for (CameraIndex c = 0; c < 2; ++c) {
+    const PanelLayout& panel = panels[static_cast<std::size_t>(c)];
+    const cv::Rect in_panel(panel.origin, panel.size);
+    const cv::Rect in_magnifier(panel.origin.x, panel.size.height, panel.size.width, options.magnifierRowPx());
+    for (const cv::Scalar& colour : {kBlobColour, kChainColour}) {
+      cv::Mat panel_mask, magnifier_mask;
+      cv::inRange(view(in_panel), colour, colour, panel_mask);
+      cv::inRange(view(in_magnifier), colour, colour, magnifier_mask);
+      EXPECT_GT(cv::countNonZero(panel_mask), 20) << c;
+      EXPECT_EQ(cv::countNonZero(magnifier_mask), options.magnifier_zoom * options.magnifier_zoom * cv::countNonZero(panel_mask))
+          << c;
+    }
+  }
   // Away from every overlay, the image itself (grey 40, zoomed).
   EXPECT_EQ(view.at<cv::Vec3b>(3, 3), cv::Vec3b(40, 40, 40));
 }

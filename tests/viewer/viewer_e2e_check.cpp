@@ -115,8 +115,10 @@ int main(int argc, char** argv) {
     panels.push_back(panel);
   }
   check(view.cols == std::max(640, x - options.gap_px) &&
-            view.rows == panels[0].size.height + options.text_height_px,
-        "screenshot is " + std::to_string(view.cols) + "x" + std::to_string(view.rows) + " as two panels and text");
+            view.rows == panels[0].size.height + options.magnifierRowPx() + options.text_height_px,
+        "screenshot is " + std::to_string(view.cols) + "x" + std::to_string(view.rows) +
+            " as two panels, the magnifiers and text");
+  if (failures > 0) return 1;  // the panels would not be where the rest of the checks look
 
   std::vector<std::vector<cv::Point2d>> truth_view(static_cast<std::size_t>(rig.cameraCount()));
   for (CameraIndex c = 0; c < rig.cameraCount(); ++c) {

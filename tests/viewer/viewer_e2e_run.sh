@@ -62,5 +62,6 @@ cat "$work/view.log"
 frame=$(sed -n 's/.*wrote .* frame \([0-9][0-9]*\)).*/\1/p' "$work/view.log")
 [ -n "$frame" ] || fail "fingertrack-view did not say which frame it drew"
 "$checker" "$work/screenshot.png" "$replay" "$frame" "$downsample" || fail "the screenshot does not show the truth"
+# FT_VIEWER_SCREENSHOT_COPY=FILE keeps the screenshot (the work directory is removed).
 if [ -n "${FT_VIEWER_SCREENSHOT_COPY:-}" ]; then cp "$work/screenshot.png" "$FT_VIEWER_SCREENSHOT_COPY"; fi
 echo "viewer_e2e: passed"

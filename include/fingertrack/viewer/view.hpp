@@ -121,12 +121,20 @@ struct ViewOptions {
   /// View pixels per debug-image pixel.
   int zoom = 2;
   int gap_px = 8;
+  /// Under each panel, its region around the glove magnified this many times (a glove a metre
+  /// away spans a few dozen view pixels); 0 = no magnifier row.
+  int magnifier_zoom = 3;
+  int magnifier_height_px = 240;
   int text_height_px = 104;
+
+  /// The magnifier row's height in view pixels (0 when it is off).
+  int magnifierRowPx() const { return magnifier_zoom > 0 ? magnifier_height_px : 0; }
 
   Violations validate() const;
 };
 
-/// The composed picture of the newest complete image set and its pose; panels keep the size of
+/// The composed picture of the newest complete image set and its pose: the panels, the
+/// magnifier row, the text strip. Panels keep the size of
 /// the last images (or 320 × 256) when there are none yet. `rig` (the calibration) is needed for
 /// the epipolar curves and the chain; without it they are left out and the text says so.
 cv::Mat composeView(const ViewerState& state, const Rig* rig, const Selection& selection, TimeNs now_ns,
