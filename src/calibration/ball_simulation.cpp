@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include "fingertrack/core/input_error.hpp"
+#include "sampling_box.hpp"
 
 namespace fingertrack::calibration {
 
@@ -17,9 +18,7 @@ Violations BallCaptureOptions::validate() const {
   c.inRange("outlier_fraction", outlier_fraction, 0.0, 1.0).nonNegative("margin_px", margin_px);
   c.nonNegative("min_blob_separation_px", min_blob_separation_px).inRange("max_flex", max_flex, 0.0, degToRad(120.0));
   c.positive("rate_hz", rate_hz);
-  for (int i = 0; i < 3; ++i)
-    c.require(std::isfinite(box_min[i]) && std::isfinite(box_max[i]) && box_min[i] < box_max[i],
-              "box_min[" + std::to_string(i) + "]", formatValue(box_min[i]), "must be finite and below box_max");
+  checkBox(c, box_min, box_max);
   return c.take();
 }
 
@@ -33,12 +32,7 @@ Mat3 randomRotation(std::mt19937_64& random) {
   return q.normalized().toRotationMatrix();
 }
 
-Vec3 inBox(const BallCaptureOptions& o, std::mt19937_64& random) {
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  Vec3 p;
-  for (int i = 0; i < 3; ++i) p[i] = o.box_min[i] + unit(random) * (o.box_max[i] - o.box_min[i]);
-  return p;
-}
+Vec3 inBox(const BallCaptureOptions& o, std::mt19937_64& random) { return uniformInBox(o.box_min, o.box_max, random); }
 
 ChainPose randomChainPose(const BallCaptureOptions& o, std::mt19937_64& random) {
   std::uniform_real_distribution<double> flex(0.0, o.max_flex);

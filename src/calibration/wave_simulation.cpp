@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 
 #include "fingertrack/core/input_error.hpp"
+#include "sampling_box.hpp"
 
 namespace fingertrack::calibration {
 
@@ -14,10 +15,7 @@ Violations WaveOptions::validate() const {
   c.inRange("samples", samples, 1, 10'000'000).nonNegative("noise_px", noise_px);
   c.inRange("outlier_fraction", outlier_fraction, 0.0, 1.0).nonNegative("margin_px", margin_px);
   c.positive("rate_hz", rate_hz);
-  for (int i = 0; i < 3; ++i)
-    c.require(std::isfinite(box_min[i]) && std::isfinite(box_max[i]) && box_min[i] < box_max[i],
-              "box_min[" + std::to_string(i) + "]", formatValue(box_min[i]),
-              "must be finite and below box_max");
+  checkBox(c, box_min, box_max);
   return c.take();
 }
 
@@ -32,8 +30,7 @@ SimulatedWave simulateWave(const Rig& rig, const WaveOptions& options) {
   // Bounded so that a box outside the common view ends with a message instead of looping.
   const long max_draws = 1000L * options.samples;
   for (long draw = 0; draw < max_draws && static_cast<int>(wave.samples.size()) < options.samples; ++draw) {
-    Vec3 p;
-    for (int i = 0; i < 3; ++i) p[i] = options.box_min[i] + unit(random) * (options.box_max[i] - options.box_min[i]);
+    const Vec3 p = uniformInBox(options.box_min, options.box_max, random);
     PointSample sample;
     bool seen = true;
     for (CameraIndex camera = 0; camera < 2 && seen; ++camera) {
