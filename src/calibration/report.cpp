@@ -148,21 +148,21 @@ cv::Mat coverageImage(const ReportInput& input, CameraIndex camera, const Report
 }
 
 cv::Mat accuracyImage(const AccuracyMap& map, bool metric, const ReportOptions& options) {
-  const int legend_px = 70;
+  const int legend_px = 80;
   const int cell = std::max(1, options.plot_width_px / map.cols);
-  const int width = cell * map.cols;
-  cv::Mat image(cell * map.rows + legend_px, std::max(width, options.plot_width_px), CV_8UC3, kBackground);
+  cv::Mat image(cell * map.rows + legend_px, std::max(cell * map.cols, options.plot_width_px), CV_8UC3, kBackground);
   std::vector<double> valid;
   for (double s : map.sigma)
-    if (std::isfinite(s)) valid.push_back(s);
-  const double unit = metric ? 1e3 : 1e3;  // mm, or thousandths of the baseline
-  const double top = niceCeiling(std::max(1e-12, percentile(valid, 0.95)) * unit);
+    if (std::isfinite(s)) valid.push_back(s * 1e3);  // mm, or thousandths of the baseline
+  // The colours span the values found, so that the map shows where precision drops.
+  const double low = valid.empty() ? 0.0 : *std::min_element(valid.begin(), valid.end());
+  const double high = valid.empty() ? 1.0 : std::max(low * 1.0001 + 1e-12, *std::max_element(valid.begin(), valid.end()));
   cv::Mat grey(1, 256, CV_8UC1);
   for (int i = 0; i < 256; ++i) grey.at<std::uint8_t>(0, i) = static_cast<std::uint8_t>(i);
   cv::Mat colours;
   cv::applyColorMap(grey, colours, cv::COLORMAP_VIRIDIS);
   auto colourOf = [&](double value) {
-    const int k = std::clamp(static_cast<int>(value / top * 255.0), 0, 255);
+    const int k = std::clamp(static_cast<int>((value - low) / (high - low) * 255.0), 0, 255);
     const cv::Vec3b c = colours.at<cv::Vec3b>(0, k);
     return cv::Scalar(c[0], c[1], c[2]);
   };
@@ -172,21 +172,22 @@ cv::Mat accuracyImage(const AccuracyMap& map, bool metric, const ReportOptions& 
       // Row 0 at the bottom, so that +v points up in the picture.
       const cv::Point a(i * cell, (map.rows - 1 - j) * cell);
       cv::rectangle(image, a, a + cv::Point(cell - 1, cell - 1),
-                    std::isfinite(s) ? colourOf(s * unit) : cv::Scalar(200, 200, 200), cv::FILLED);
+                    std::isfinite(s) ? colourOf(s * 1e3) : cv::Scalar(200, 200, 200), cv::FILLED);
     }
   const int y = cell * map.rows;
+  const std::string unit = metric ? " mm" : " / 1000 baseline";
   for (int x = 0; x < 256; ++x)
-    cv::line(image, cv::Point(10 + x, y + 10), cv::Point(10 + x, y + 25), colourOf(top * x / 255.0), 1);
-  label(image, "0", 6, y + 42);
-  label(image, format("%.3g", top) + (metric ? " mm" : " / 1000 baseline"), 240, y + 42);
-  label(image, std::string("expected 3-D error (RMS) for ") + format("%.2g", options.pixel_noise_px) +
+    cv::line(image, cv::Point(10 + x, y + 8), cv::Point(10 + x, y + 22), colourOf(low + (high - low) * x / 255.0), 1);
+  label(image, format("%.3g", low) + unit, 10, y + 38);
+  label(image, format("%.3g", high) + unit, 200, y + 38);
+  label(image, "expected 3-D error (RMS) for " + format("%.2g", options.pixel_noise_px) +
                    " px centroid noise; grey: outside a view",
         290, y + 20);
   label(image, map.table_frame ? "table frame, z = " + format("%.3g", options.slice_height_m) + " m, x right, y up, " +
                                      format("%.3g", map.step * map.cols) + " m across"
                                : "plane through the samples facing the cameras, " +
                                      format("%.3g", map.step * map.cols) + (metric ? " m" : " baselines") + " across",
-        290, y + 42);
+        10, y + 62);
   return image;
 }
 

@@ -138,13 +138,13 @@ ScenarioSpec scenarioByName(const std::string& name) {
   if (name == "wave") {
     // One ball waved through the whole workspace for 30 s, as a user calibrating the rig would:
     // isotropic sweeps at up to 2 m/s between targets drawn anywhere in the cameras' common view
-    // (6 px inside every image border, 2 cm above the table), the rig's camera 1 tilted so that
-    // one marker determines the focal lengths.
+    // (6 px inside every image border, 2 cm above the table), camera 1 tilted 15° down (it
+    // still sees the table) so that one marker determines the focal lengths.
     ScenarioSpec s = base(name, 109);
     s.motion = MotionKind::kSweeps;
     s.frames = 3600;
     s.single_marker = true;
-    s.camera1_tilt_deg = 20.0;
+    s.camera1_tilt_deg = -15.0;
     s.hand_centre = Vec3(0.0, 0.0, 0.3);
     s.motion_half_extent = Vec3(0.8, 0.8, 0.6);
     s.sweep_anywhere = true;

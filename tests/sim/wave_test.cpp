@@ -18,7 +18,7 @@ RenderOptions cleanOptions() {
   return o;
 }
 
-TEST(WaveScenario, LastsThirtySecondsAndTiltsCameraOneByTwentyDegrees) {
+TEST(WaveScenario, LastsThirtySecondsAndTiltsCameraOneFifteenDegreesDown) {
   const ScenarioSpec spec = scenarioByName("wave");
   EXPECT_TRUE(spec.validate().empty());
   EXPECT_NEAR(spec.durationSeconds(), 30.0, 1e-9);
@@ -28,8 +28,8 @@ TEST(WaveScenario, LastsThirtySecondsAndTiltsCameraOneByTwentyDegrees) {
   const Mat3 relative =
       plain.camera(1).T_world_cam.linear().transpose() * sim.rig().camera(1).T_world_cam.linear();
   const Eigen::AngleAxisd tilt(relative);
-  EXPECT_NEAR(radToDeg(tilt.angle()), 20.0, 1e-9);
-  EXPECT_NEAR(std::abs(tilt.axis().x()), 1.0, 1e-9);
+  EXPECT_NEAR(radToDeg(tilt.angle()), 15.0, 1e-9);
+  EXPECT_NEAR(tilt.axis().x(), -1.0, 1e-9);
   EXPECT_TRUE(sim.rig().camera(1).T_world_cam.translation().isApprox(plain.camera(1).T_world_cam.translation()));
 }
 

@@ -285,6 +285,10 @@ int main(int argc, char** argv) {
   app.add_option("--calibration", calibration_path,
                  "existing calibration file: only add the table frame (--table-points) to it");
   app.add_option("--simulate-points", simulate_path, "write a simulated wave through the simulated rig and exit");
+  std::string simulate_table;
+  app.add_option("--simulate-table", simulate_table,
+                 "write PREFIX_origin.csv, PREFIX_x.csv, PREFIX_y.csv: the marker resting on the simulated table at "
+                 "the origin, 0.2 m along +x and +y, and exit");
   app.add_option("--noise-px", wave.noise_px, "simulated pixel noise sigma")->capture_default_str();
   app.add_option("--outlier-fraction", wave.outlier_fraction, "simulated share of gross outliers")->capture_default_str();
   app.add_option("--seed", wave.seed, "simulation seed")->capture_default_str();
@@ -303,6 +307,27 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, onSignal);
   std::signal(SIGTERM, onSignal);
   try {
+    if (!simulate_table.empty()) {
+      const Rig rig = tiltedCameraRig(sim::makeRig(), 1, tilt_deg);
+      const std::array<Vec3, 3> spots{Vec3(0, 0, table_options.marker_height_m), Vec3(0.2, 0, table_options.marker_height_m),
+                                      Vec3(0, 0.2, table_options.marker_height_m)};
+      const char* suffixes[3] = {"_origin.csv", "_x.csv", "_y.csv"};
+      for (std::size_t k = 0; k < 3; ++k) {
+        WaveOptions resting = wave;
+        resting.samples = 60;
+        resting.outlier_fraction = 0.0;
+        // The marker lies still: only a millimetre of jitter around its spot.
+        resting.box_min = spots[k] - Vec3::Constant(0.0005);
+        resting.box_max = spots[k] + Vec3::Constant(0.0005);
+        resting.seed = wave.seed + k;
+        writePointsFile(simulate_table + suffixes[k], simulateWave(rig, resting).samples);
+      }
+      const Vec3 centre = rig.camera(0).T_world_cam.translation();
+      std::printf("wrote %s_origin.csv, _x.csv, _y.csv; truth: camera 0 at (%.4f, %.4f, %.4f) m, baseline %.4f m\n",
+                  simulate_table.c_str(), centre.x(), centre.y(), centre.z(),
+                  rig.relativePose(0, 1).translation().norm());
+      return 0;
+    }
     if (!simulate_path.empty()) {
       wave.samples = capture_options.target_samples;
       const Rig rig = tiltedCameraRig(sim::makeRig(), 1, tilt_deg);
@@ -434,7 +459,7 @@ int main(int argc, char** argv) {
       const Pose3 T_world_cam0 = tableFrame(rig, spots[0], spots[1], spots[2], table_options,
                                             table_live ? "--table" : table_points);
       rig = withWorldFrame(rig, T_world_cam0);
-      std::printf("table frame: camera 0 at (%.3f, %.3f, %.3f) m\n", T_world_cam0.translation().x(),
+      std::printf("table frame: camera 0 at (%.4f, %.4f, %.4f) m\n", T_world_cam0.translation().x(),
                   T_world_cam0.translation().y(), T_world_cam0.translation().z());
     }
     if (source) source->stop();

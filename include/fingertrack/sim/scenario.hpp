@@ -102,7 +102,7 @@ struct ScenarioSpec {
   double sweep_min_height = 0.0;
   /// Camera 1 of the rig given to the Simulator is tilted by this much about its own x axis.
   /// The default rig's optical axes meet, which leaves the focal lengths undetermined by a
-  /// single-marker wave; a tilt makes them skew (docs/calibration.md).
+  /// single-marker wave; a tilt makes them skew (docs/calibration.md). Negative looks down.
   double camera1_tilt_deg = 0.0;
 
   /// kChess: moves in UCI notation ("e2e4"); repeated from the start when the script runs out.
