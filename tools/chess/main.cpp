@@ -5,6 +5,7 @@
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -18,6 +19,7 @@
 #include "fingertrack/core/input_error.hpp"
 #include "fingertrack/grab_event_t.hpp"
 #include "fingertrack/pose_t.hpp"
+#include "fingertrack/publish/lcm_publisher.hpp"
 #include "fingertrack/publish/messages.hpp"
 
 namespace {
@@ -92,6 +94,21 @@ struct Renderer {
   }
 };
 
+/// Bad board options are reported against the command-line option that set them.
+void checkBoardOptions(const BoardOptions& board) {
+  const std::map<std::string, std::string> option_of = {
+      {"square_size", "--square-size"},   {"centre.x", "--board-centre"},
+      {"centre.y", "--board-centre"},     {"centre.z", "--board-centre"},
+      {"yaw_deg", "--board-yaw-deg"},     {"piece_radius_fraction", "--piece-radius-fraction"},
+      {"piece_height", "--piece-height"}, {"grab_tolerance", "--grab-tolerance"},
+      {"opening_deg", "--opening-deg"}};
+  const Violations violations = board.validate();
+  if (violations.empty()) return;
+  const Violation& first = violations.front();
+  const auto option = option_of.find(first.key);
+  throw InputError("command line", option == option_of.end() ? first.key : option->second, first.value, first.rule);
+}
+
 Vec3 parseTriple(const std::vector<double>& values, const std::string& option) {
   if (values.size() != 3)
     throw InputError("command line", option, std::to_string(values.size()) + " values", "must be X,Y,Z in metres");
@@ -102,7 +119,7 @@ Vec3 parseTriple(const std::vector<double>& values, const std::string& option) {
 
 int main(int argc, char** argv) {
   CLI::App app{"fingertrack-chess: moves chess pieces on a virtual board with the tracked fingertip (LCM client)"};
-  std::string url = "udpm://239.255.76.67:7667?ttl=0";
+  std::string url = kDefaultLcmUrl;
   BoardOptions board;
   std::vector<double> centre{board.centre.x(), board.centre.y(), board.centre.z()};
   std::string png_dir;
@@ -142,6 +159,7 @@ int main(int argc, char** argv) {
   }
   try {
     board.centre = parseTriple(centre, "--board-centre");
+    checkBoardOptions(board);
     if (max_moves < 0) throw InputError("command line", "--moves", std::to_string(max_moves), "must be >= 0");
     if (!(seconds >= 0.0)) throw InputError("command line", "--seconds", formatValue(seconds), "must be >= 0");
     if (!png_dir.empty() && !std::filesystem::is_directory(png_dir))

@@ -16,6 +16,7 @@
 
 #include "fingertrack/camera/rig.hpp"
 #include "fingertrack/core/input_error.hpp"
+#include "fingertrack/publish/lcm_publisher.hpp"
 #include "fingertrack/publish/messages.hpp"
 #include "fingertrack/viewer/view.hpp"
 
@@ -113,7 +114,8 @@ Selection parseSelection(const std::string& text) {
 
 int main(int argc, char** argv) {
   CLI::App app{"fingertrack-view: live view of fingertrackd's cameras, blobs, chain and pose (LCM client)"};
-  std::string url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304";
+  // Debug images come in bursts of several datagrams each: room for them in the socket.
+  std::string url = std::string(kDefaultLcmUrl) + "&recv_buf_size=4194304";
   std::string calibration_file, screenshot, select = "0:0";
   int images_needed = 1;
   double seconds = 0.0;
@@ -191,7 +193,10 @@ int main(int argc, char** argv) {
       }
       const int key = cv::waitKey(1);
       if (key == 'q' || key == 27) break;
-      if (key == 'n') interaction.selection.blob++, interaction.changed = true;
+      if (key == 'n') {
+        ++interaction.selection.blob;
+        interaction.changed = true;
+      }
       if (key == 'c' && sequence) {
         interaction.selection = {(interaction.selection.camera + 1) % static_cast<int>(state.images(*sequence).size()), 0};
         interaction.changed = true;
