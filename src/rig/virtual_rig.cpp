@@ -78,6 +78,7 @@ Violations VirtualRigOptions::validate() const {
   // Above 16 KiB the fake camera's 64 KiB packet buffer still fits, but no NIC does.
   checks.inRange("packet_size_bytes", packet_size_bytes, 576, 16384);
   checks.inRange("ring_frames", ring_frames, 2, 7200);
+  checks.inRange("record_served", static_cast<double>(record_served), 0.0, 1e9);
   return checks.take();
 }
 
@@ -96,6 +97,8 @@ struct VirtualRig::Impl {
     std::atomic<std::int64_t> frames{0}, missed_instants{0}, render_waits{0}, late_renders{0},
         size_mismatches{0};
     ArvFakeCamera* fake = nullptr;
+    /// served[k]: frame k was filled (the first options.record_served frames).
+    std::vector<std::uint8_t> served;
     // Touched by this camera's serving thread only.
     std::vector<Image> late_images;
     std::unique_ptr<sim::Simulator> late_simulator;
@@ -261,6 +264,7 @@ void VirtualRig::Impl::fill(Feed& feed, ArvBuffer* buffer) noexcept {
     }
     std::memcpy(data, (*set)[static_cast<std::size_t>(feed.camera)].pixels.data(), bytes);
   }
+  if (index < static_cast<std::int64_t>(feed.served.size())) feed.served[static_cast<std::size_t>(index)] = 1;
   const std::int64_t previous = feed.last_index.load();
   if (previous >= 0 && index > previous + 1) feed.missed_instants += index - previous - 1;
   feed.last_index.store(std::max(previous, index));
@@ -297,6 +301,7 @@ VirtualRig::VirtualRig(VirtualRigOptions options) : impl_(std::make_unique<Impl>
   for (std::size_t c = 0; c < m.feeds.size(); ++c) {
     m.feeds[c].impl = &m;
     m.feeds[c].camera = static_cast<CameraIndex>(c);
+    m.feeds[c].served.assign(static_cast<std::size_t>(m.options.record_served), 0);
   }
 }
 
@@ -410,6 +415,12 @@ VirtualCameraStats VirtualRig::stats(CameraIndex camera) const {
   if (feed.fake != nullptr) arv_fake_camera_read_register(feed.fake, kStreamPacketSizeRegister, &packet_size);
   s.packet_size_bytes = static_cast<int>(packet_size & 0xffff);
   return s;
+}
+
+bool VirtualRig::served(CameraIndex camera, std::int64_t index) const {
+  const std::vector<std::uint8_t>& served = impl_->feeds.at(static_cast<std::size_t>(camera)).served;
+  return index >= 0 && index < static_cast<std::int64_t>(served.size()) &&
+         served[static_cast<std::size_t>(index)] != 0;
 }
 
 void VirtualRig::writeTruth(const std::string& path) const {

@@ -1,6 +1,8 @@
-add_executable(fingertrack-bench fingertrack-bench.cpp benchmarks_doc.cpp latency.cpp calibration_bench.cpp perf.cpp)
+add_executable(fingertrack-bench fingertrack-bench.cpp benchmarks_doc.cpp latency.cpp calibration_bench.cpp perf.cpp
+  rig_bench.cpp)
 target_link_libraries(fingertrack-bench PRIVATE ft_evaluation ft_daemon CLI11::CLI11 ft_warnings)
 target_link_libraries(fingertrack-bench PRIVATE ft_calibration)
+target_link_libraries(fingertrack-bench PRIVATE ft_rig)
 target_link_libraries(fingertrack-bench PRIVATE opencv_imgproc)
 
 if(FT_BUILD_TESTS)

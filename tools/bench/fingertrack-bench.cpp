@@ -17,6 +17,7 @@
 #include "latency.hpp"
 #include "calibration_bench.hpp"
 #include "perf.hpp"
+#include "rig_bench.hpp"
 
 namespace {
 
@@ -174,6 +175,13 @@ int runCalibrationCommand(const bench::CalibrationBenchOptions& options, const O
   return 0;
 }
 
+int runRigCommand(const bench::RigBenchOptions& options, const Outputs& out) {
+  const bench::RigBenchResult result = bench::runRigBench(options);
+  std::cout << bench::rigBenchTable(result);
+  if (!out.json.empty()) writeFile(out.json, bench::rigBenchJson(result, machineDescription()));
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -215,6 +223,17 @@ int main(int argc, char** argv) {
   perf->add_option("--opencv-stride", perf_options.opencv_stride, "OpenCV baselines on every n-th frame")
       ->capture_default_str();
   perf->add_flag("!--no-tables", perf_options.tables, "skip the resolution and clutter tables");
+  CLI::App* rig = app.add_subcommand(
+      "rig", "the virtual GigE Vision rig served in process to the daemon on aravis:… (issue 6)");
+  bench::RigBenchOptions rig_options;
+  rig->add_option("--json", out.json, "write the results as JSON to this file");
+  rig->add_option("--scenario", rig_options.rig.scenario, "scenario served")->capture_default_str();
+  rig->add_option("--width", rig_options.rig.width_px, "image width, px")->capture_default_str();
+  rig->add_option("--height", rig_options.rig.height_px, "image height, px")->capture_default_str();
+  rig->add_option("--fps", rig_options.rig.fps_hz, "frame rate, Hz")->capture_default_str();
+  rig->add_option("--seconds", rig_options.seconds, "length of the daemon run, s")->capture_default_str();
+  rig->add_option("--packet-loss", rig_options.rig.packet_loss, "share of GVSP packets dropped")->capture_default_str();
+  rig->add_option("--packet-size", rig_options.rig.packet_size_bytes, "GevSCPSPacketSize, bytes")->capture_default_str();
   for (CLI::App* command : {static_cast<CLI::App*>(&app), accuracy, latency, all}) {
     command->add_option("--json", out.json, "write the results as JSON to this file");
     command->add_option("--markdown", out.markdown,
@@ -253,7 +272,7 @@ int main(int argc, char** argv) {
     std::cerr << "fingertrack-bench: " << e.what() << '\n';
     return kExitBadInput;
   }
-  const bool publishes = latency->parsed() || all->parsed();
+  const bool publishes = latency->parsed() || all->parsed() || rig->parsed();
   latency_options.private_netns = !host_network;
   try {
     // Before any thread starts: every thread started later inherits the namespace.
@@ -264,6 +283,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   try {
+    if (rig->parsed()) return runRigCommand(rig_options, out);
     if (perf->parsed()) return runPerfCommand(perf_options, out);
     if (calibration->parsed()) return runCalibrationCommand(calibration_options, out);
     if (latency->parsed()) return runLatencyCommand(latency_options, out);

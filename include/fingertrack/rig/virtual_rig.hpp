@@ -52,6 +52,8 @@ struct VirtualRigOptions {
   int ring_frames = 32;
   /// 0 keeps the scenario's seed.
   std::uint64_t seed = 0;
+  /// Remember which of the first this many frames each camera served (served()); 0 = none.
+  std::int64_t record_served = 0;
 
   /// The frame period the cameras run at, µs.
   std::int64_t periodUs() const;
@@ -109,6 +111,9 @@ class VirtualRig {
   std::int64_t lastIndexServed() const;
 
   VirtualCameraStats stats(CameraIndex camera) const;
+  /// Whether `camera` served frame `index` (within options().record_served). Read it after
+  /// stop(), or of frames well behind the serving ones.
+  bool served(CameraIndex camera, std::int64_t index) const;
 
   /// truth.csv of served frames [0, lastIndexServed()] in fingertrack-sim render's format
   /// (index = served frame, t_ns = its device timestamp). InputError if it cannot be written.
