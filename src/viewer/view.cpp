@@ -13,6 +13,8 @@ namespace {
 // Overlays are drawn without anti-aliasing: their pixels keep their exact colours, which is
 // what a user looks for and what the tests find.
 constexpr std::size_t kKeptFrames = 512;
+// Images are large (80 kB each at 320 × 256): only the last few sets wait for their partners.
+constexpr std::size_t kKeptImageSets = 8;
 constexpr int kBlobRingPx = 5;
 constexpr int kChainRingPx = 8;
 const cv::Size kDefaultPanel(320, 256);
@@ -20,8 +22,8 @@ const cv::Size kDefaultPanel(320, 256);
 cv::Point toCvPoint(const cv::Point2d& p) { return {cvRound(p.x), cvRound(p.y)}; }
 
 template <class Map>
-void keepNewest(Map& map) {
-  while (map.size() > kKeptFrames) map.erase(map.begin());
+void keepNewest(Map& map, std::size_t count = kKeptFrames) {
+  while (map.size() > count) map.erase(map.begin());
 }
 
 const char* stateName(std::int8_t state) {
@@ -156,7 +158,7 @@ void ViewerState::addDebugImage(const debug_image_t& image) {
   if (set.size() < static_cast<std::size_t>(camera_count_)) set.resize(static_cast<std::size_t>(camera_count_));
   set[static_cast<std::size_t>(image.camera)] = image;
   if (!was_complete && completeSet(set)) ++complete_sets_;
-  keepNewest(images_);
+  keepNewest(images_, kKeptImageSets);
 }
 
 bool ViewerState::completeSet(const std::vector<std::optional<debug_image_t>>& set) const {

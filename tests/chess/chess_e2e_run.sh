@@ -3,7 +3,8 @@
 # simulated chess scenario (--source sim, real time) for the frames of the first MOVES scripted
 # moves; fingertrack-chess, subscribed before the daemon starts, must print exactly the moves
 # the scenario's move list and timeline say were completed in those frames (chess_e2e_plan), one
-# PNG per move in --png-dir, and exit 0 on SIGTERM.
+# PNG per move in --png-dir, and exit 0 on SIGTERM; a second one with --moves MOVES must print
+# the same and exit 0 by itself.
 #   netns_run.sh chess_e2e_run.sh FINGERTRACKD FINGERTRACK_CHESS CHESS_E2E_PLAN TMPDIR
 # Runs inside a private network namespace (tests/publish/netns_run.sh). Every process it starts
 # is killed on the way out, and its work directory removed.
@@ -17,9 +18,9 @@ work=$4/chess_e2e_$$
 moves=3
 url='udpm://239.255.76.67:7667?ttl=0'
 
-chess_pid=""
+chess_pid="" counted_pid=""
 cleanup() {
-  if [ -n "$chess_pid" ]; then kill "$chess_pid" 2>/dev/null || true; wait "$chess_pid" 2>/dev/null || true; fi
+  for pid in $chess_pid $counted_pid; do kill "$pid" 2>/dev/null || true; wait "$pid" 2>/dev/null || true; done
   rm -rf "$work"
 }
 trap cleanup EXIT
@@ -49,6 +50,17 @@ until grep -q "listening" "$work/chess.log"; do
   sleep 0.05
 done
 
+# A second renderer, as scripts use it: it ends by itself after the moves it was asked for.
+"$chess" --moves "$moves" --seconds 280 > "$work/counted.txt" 2> "$work/counted.log" &
+counted_pid=$!
+tries=0
+until grep -q "listening" "$work/counted.log"; do
+  kill -0 "$counted_pid" 2>/dev/null || { cat "$work/counted.log" >&2; fail "fingertrack-chess --moves exited before subscribing"; }
+  tries=$((tries + 1))
+  [ "$tries" -lt 600 ] || fail "fingertrack-chess --moves did not subscribe within 30 s"
+  sleep 0.05
+done
+
 echo "fingertrackd: $frames frames of the simulated chess scenario at real time over $url"
 rc=0
 "$fingertrackd" --config "$work/daemon.yaml" --quiet 2> "$work/daemon.log" || rc=$?
@@ -62,6 +74,18 @@ wait "$chess_pid" || rc=$?
 chess_pid=""
 cat "$work/chess.log"
 [ "$rc" = 0 ] || fail "fingertrack-chess exited with $rc on SIGTERM"
+
+# The last release went out more than a second before the daemon ended (the run stops halfway
+# to the next grab), and a second has passed since: --moves must have ended it, with exit code 0.
+if kill -0 "$counted_pid" 2>/dev/null; then
+  cat "$work/counted.log" >&2
+  fail "fingertrack-chess --moves $moves still runs after the daemon sent its moves"
+fi
+rc=0
+wait "$counted_pid" || rc=$?
+counted_pid=""
+[ "$rc" = 0 ] || { cat "$work/counted.log" >&2; fail "fingertrack-chess --moves $moves exited with $rc"; }
+cmp -s "$work/expected.txt" "$work/counted.txt" || fail "fingertrack-chess --moves $moves printed $(tr '\n' ' ' < "$work/counted.txt")"
 
 echo "expected: $(tr '\n' ' ' < "$work/expected.txt")"
 echo "printed:  $(tr '\n' ' ' < "$work/moves.txt")"

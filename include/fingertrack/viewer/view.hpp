@@ -69,7 +69,8 @@ struct Selection {
   int blob = 0;
 };
 
-/// The latest messages, as a subscriber receives them. Time is the viewer's host clock.
+/// The latest messages, as a subscriber receives them: the last 8 debug image sets and the last
+/// 512 poses and blob sets, by frame sequence. Time is the viewer's host clock.
 class ViewerState {
  public:
   /// A set of debug images is complete when every one of `camera_count` cameras sent its image.
