@@ -2,7 +2,8 @@
 # fingertrack-view end to end (issue 6): fingertrackd replays a rendered chess scenario in real
 # time with debug images on, over udpm multicast; fingertrack-view, subscribed before the daemon
 # starts, draws in a real X window (xvfb-run, Qt's xcb platform) and writes --screenshot after
-# three complete debug image sets; viewer_e2e_check finds the overlays where the truth says.
+# three complete debug image sets, and so does a second one on Qt's offscreen platform;
+# viewer_e2e_check finds the overlays of both where the truth says.
 #   netns_run.sh viewer_e2e_run.sh FINGERTRACKD FINGERTRACK_VIEW VIEWER_E2E_CHECK REPLAY TMPDIR
 # Runs inside a private network namespace (tests/publish/netns_run.sh). Needs xvfb-run (package
 # xvfb) and fails when it is missing. Every process it starts is killed on the way out, and its
@@ -17,10 +18,11 @@ work=$5/viewer_e2e_$$
 downsample=4
 url='udpm://239.255.76.67:7667?ttl=0'
 
-view_pid=""
+view_pid="" offscreen_pid=""
 cleanup() {
   # The viewer runs in a session of its own (xvfb-run, Xvfb and the viewer): end all of it.
   if [ -n "$view_pid" ]; then kill -TERM -- "-$view_pid" 2>/dev/null || true; wait "$view_pid" 2>/dev/null || true; fi
+  if [ -n "$offscreen_pid" ]; then kill "$offscreen_pid" 2>/dev/null || true; wait "$offscreen_pid" 2>/dev/null || true; fi
   rm -rf "$work"
 }
 trap cleanup EXIT
@@ -49,6 +51,18 @@ until grep -q "listening" "$work/view.log"; do
   sleep 0.05
 done
 
+# The same without any display: Qt's offscreen platform.
+QT_QPA_PLATFORM=offscreen "$view" --lcm-url "$url&recv_buf_size=4194304" --calibration "$replay/calibration.yaml" \
+  --screenshot "$work/offscreen.png" --images 3 --seconds 120 > "$work/offscreen.log" 2>&1 &
+offscreen_pid=$!
+tries=0
+until grep -q "listening" "$work/offscreen.log"; do
+  kill -0 "$offscreen_pid" 2>/dev/null || { cat "$work/offscreen.log" >&2; fail "the offscreen fingertrack-view exited before subscribing"; }
+  tries=$((tries + 1))
+  [ "$tries" -lt 600 ] || { cat "$work/offscreen.log" >&2; fail "the offscreen fingertrack-view did not subscribe within 30 s"; }
+  sleep 0.05
+done
+
 echo "fingertrackd: $replay at --rate 1, debug images at 10 Hz, downsample $downsample, over $url"
 rc=0
 "$fingertrackd" --source "replay:$replay" --config "$work/daemon.yaml" --rate 1 --quiet 2> "$work/daemon.log" || rc=$?
@@ -63,5 +77,13 @@ frame=$(sed -n 's/.*wrote .* frame \([0-9][0-9]*\)).*/\1/p' "$work/view.log")
 [ -n "$frame" ] || fail "fingertrack-view did not say which frame it drew"
 "$checker" "$work/screenshot.png" "$replay" "$frame" "$downsample" || fail "the screenshot does not show the truth"
 # FT_VIEWER_SCREENSHOT_COPY=FILE keeps the screenshot (the work directory is removed).
+rc=0
+wait "$offscreen_pid" || rc=$?
+offscreen_pid=""
+cat "$work/offscreen.log"
+[ "$rc" = 0 ] || fail "the offscreen fingertrack-view exited with $rc"
+frame=$(sed -n 's/.*wrote .* frame \([0-9][0-9]*\)).*/\1/p' "$work/offscreen.log")
+[ -n "$frame" ] || fail "the offscreen fingertrack-view did not say which frame it drew"
+"$checker" "$work/offscreen.png" "$replay" "$frame" "$downsample" || fail "the offscreen screenshot does not show the truth"
 if [ -n "${FT_VIEWER_SCREENSHOT_COPY:-}" ]; then cp "$work/screenshot.png" "$FT_VIEWER_SCREENSHOT_COPY"; fi
 echo "viewer_e2e: passed"
