@@ -127,18 +127,19 @@ cv::Mat coverageImage(const ReportInput& input, CameraIndex camera, const Report
       if (grid.count(col, row) == 0) cv::rectangle(image, a, b, cv::Scalar(225, 225, 245), cv::FILLED);
       cv::rectangle(image, a, b, cv::Scalar(215, 215, 215), 1);
     }
+  // Residual vectors first, so that every sample's dot stays visible on top of them.
+  for (std::size_t i = 0; i < input.samples.size() && gain > 0.0; ++i) {
+    if (!residuals[i] || !input.result->inlier[i]) continue;
+    const cv::Point2d p = at(input.samples[i].pixel[ci]);
+    const Vec2 r = (*residuals[i])[ci] * gain * scale;
+    cv::line(image, p, p + cv::Point2d(r.x(), r.y()), cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
+  }
   for (std::size_t i = 0; i < input.samples.size(); ++i) {
     const cv::Point2d p = at(input.samples[i].pixel[ci]);
-    const bool outlier = input.result && !input.result->inlier[i];
-    if (outlier) {
+    if (input.result && !input.result->inlier[i])
       cv::drawMarker(image, p, kOutlierColour, cv::MARKER_TILTED_CROSS, 5, 1);
-      continue;
-    }
-    cv::circle(image, p, 1, kCameraColour[camera], cv::FILLED);
-    if (gain > 0.0 && residuals[i]) {
-      const Vec2 r = (*residuals[i])[ci] * gain * scale;
-      cv::line(image, p, p + cv::Point2d(r.x(), r.y()), cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
-    }
+    else
+      cv::circle(image, p, 1, kCameraColour[camera], cv::FILLED);
   }
   std::string title = "camera " + std::to_string(camera) + ": " + std::to_string(input.samples.size()) +
                       " samples, " + format("%.0f", 100.0 * grid.coveredFraction()) + " % of the 8 x 6 cells";

@@ -39,7 +39,7 @@ struct ReportOptions {
   double advise_max_blob_px = 20.0;
   double advise_max_rms_px = 0.5;
   double advise_max_outlier_fraction = 0.1;
-  double advise_max_focal_sigma_pct = 0.5;
+  double advise_max_focal_sigma_pct = 0.8;
 
   Violations validate() const;
 };
