@@ -50,7 +50,9 @@ struct Renderer {
       const Vec3 event_tip(event->tip_position[0], event->tip_position[1], event->tip_position[2]);
       // The publisher zeroes a tip it could not compute (docs/lcm.md); the last pose is better.
       const Vec3 at = event_tip == Vec3::Zero() && tip ? *tip : event_tip;
-      if (!game.grab(at, alpha))
+      if (game.held())
+        std::fprintf(stderr, "fingertrack-chess: grab at %s while holding a piece: ignored\n", where(at).c_str());
+      else if (!game.grab(at, alpha))
         std::fprintf(stderr, "fingertrack-chess: grab at %s: no piece there\n", where(at).c_str());
       else if (verbose)
         std::fprintf(stderr, "fingertrack-chess: grab %s\n", describe(at).c_str());
