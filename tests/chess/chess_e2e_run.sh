@@ -25,10 +25,7 @@ cleanup() {
 }
 trap cleanup EXIT
 trap 'exit 130' INT TERM HUP
-fail() {
-  echo "FAILED: $*" >&2
-  exit 1
-}
+. "$(dirname "$0")/client_test_functions.sh"
 
 rm -rf "$work"
 mkdir -p "$work/png"
@@ -42,24 +39,12 @@ printf '%%YAML:1.0\n---\nsource:\n  spec: "sim"\n  sim:\n    scenario: "chess"\n
 "$chess" --lcm-url "$url&recv_buf_size=4194304" --png-dir "$work/png" --seconds 280 \
   > "$work/moves.txt" 2> "$work/chess.log" &
 chess_pid=$!
-tries=0
-until grep -q "listening" "$work/chess.log"; do
-  kill -0 "$chess_pid" 2>/dev/null || { cat "$work/chess.log" >&2; fail "fingertrack-chess exited before subscribing"; }
-  tries=$((tries + 1))
-  [ "$tries" -lt 600 ] || fail "fingertrack-chess did not subscribe within 30 s"
-  sleep 0.05
-done
+await_listening "$work/chess.log" "$chess_pid" fingertrack-chess
 
 # A second renderer, as scripts use it: it ends by itself after the moves it was asked for.
 "$chess" --moves "$moves" --seconds 280 > "$work/counted.txt" 2> "$work/counted.log" &
 counted_pid=$!
-tries=0
-until grep -q "listening" "$work/counted.log"; do
-  kill -0 "$counted_pid" 2>/dev/null || { cat "$work/counted.log" >&2; fail "fingertrack-chess --moves exited before subscribing"; }
-  tries=$((tries + 1))
-  [ "$tries" -lt 600 ] || fail "fingertrack-chess --moves did not subscribe within 30 s"
-  sleep 0.05
-done
+await_listening "$work/counted.log" "$counted_pid" "fingertrack-chess --moves"
 
 echo "fingertrackd: $frames frames of the simulated chess scenario at real time over $url"
 rc=0

@@ -27,10 +27,7 @@ cleanup() {
 }
 trap cleanup EXIT
 trap 'exit 130' INT TERM HUP
-fail() {
-  echo "FAILED: $*" >&2
-  exit 1
-}
+. "$(dirname "$0")/../chess/client_test_functions.sh"
 
 command -v xvfb-run > /dev/null || fail "xvfb-run not found (install the Debian package xvfb)"
 [ -s "$replay/truth.csv" ] || fail "no replay in $replay (fixture viewer_e2e_render)"
@@ -43,47 +40,34 @@ QT_QPA_PLATFORM=xcb setsid xvfb-run -a -s "-screen 0 1600x900x24" \
   "$view" --lcm-url "$url&recv_buf_size=4194304" --calibration "$replay/calibration.yaml" \
   --screenshot "$work/screenshot.png" --images 3 --seconds 120 > "$work/view.log" 2>&1 &
 view_pid=$!
-tries=0
-until grep -q "listening" "$work/view.log"; do
-  kill -0 "$view_pid" 2>/dev/null || { cat "$work/view.log" >&2; fail "fingertrack-view exited before subscribing"; }
-  tries=$((tries + 1))
-  [ "$tries" -lt 600 ] || { cat "$work/view.log" >&2; fail "fingertrack-view did not subscribe within 30 s"; }
-  sleep 0.05
-done
+await_listening "$work/view.log" "$view_pid" fingertrack-view
 
 # The same without any display: Qt's offscreen platform.
 QT_QPA_PLATFORM=offscreen "$view" --lcm-url "$url&recv_buf_size=4194304" --calibration "$replay/calibration.yaml" \
   --screenshot "$work/offscreen.png" --images 3 --seconds 120 > "$work/offscreen.log" 2>&1 &
 offscreen_pid=$!
-tries=0
-until grep -q "listening" "$work/offscreen.log"; do
-  kill -0 "$offscreen_pid" 2>/dev/null || { cat "$work/offscreen.log" >&2; fail "the offscreen fingertrack-view exited before subscribing"; }
-  tries=$((tries + 1))
-  [ "$tries" -lt 600 ] || { cat "$work/offscreen.log" >&2; fail "the offscreen fingertrack-view did not subscribe within 30 s"; }
-  sleep 0.05
-done
+await_listening "$work/offscreen.log" "$offscreen_pid" "the offscreen fingertrack-view"
 
 echo "fingertrackd: $replay at --rate 1, debug images at 10 Hz, downsample $downsample, over $url"
 rc=0
 "$fingertrackd" --source "replay:$replay" --config "$work/daemon.yaml" --rate 1 --quiet 2> "$work/daemon.log" || rc=$?
 [ "$rc" = 0 ] || { cat "$work/daemon.log" >&2; fail "fingertrackd exited with $rc"; }
 
-rc=0
-wait "$view_pid" || rc=$?
+# check_screenshot PID LOG PNG NAME: the viewer PID exits 0 by itself, says in LOG which frame
+# it drew into PNG, and PNG shows that frame's truth.
+check_screenshot() {
+  rc=0
+  wait "$1" || rc=$?
+  cat "$2"
+  [ "$rc" = 0 ] || fail "$4 exited with $rc"
+  frame=$(sed -n 's/.*wrote .* frame \([0-9][0-9]*\)).*/\1/p' "$2")
+  [ -n "$frame" ] || fail "$4 did not say which frame it drew"
+  "$checker" "$3" "$replay" "$frame" "$downsample" || fail "the screenshot of $4 does not show the truth"
+}
+check_screenshot "$view_pid" "$work/view.log" "$work/screenshot.png" "fingertrack-view under Xvfb"
 view_pid=""
-cat "$work/view.log"
-[ "$rc" = 0 ] || fail "fingertrack-view exited with $rc"
-frame=$(sed -n 's/.*wrote .* frame \([0-9][0-9]*\)).*/\1/p' "$work/view.log")
-[ -n "$frame" ] || fail "fingertrack-view did not say which frame it drew"
-"$checker" "$work/screenshot.png" "$replay" "$frame" "$downsample" || fail "the screenshot does not show the truth"
-# FT_VIEWER_SCREENSHOT_COPY=FILE keeps the screenshot (the work directory is removed).
-rc=0
-wait "$offscreen_pid" || rc=$?
+check_screenshot "$offscreen_pid" "$work/offscreen.log" "$work/offscreen.png" "fingertrack-view offscreen"
 offscreen_pid=""
-cat "$work/offscreen.log"
-[ "$rc" = 0 ] || fail "the offscreen fingertrack-view exited with $rc"
-frame=$(sed -n 's/.*wrote .* frame \([0-9][0-9]*\)).*/\1/p' "$work/offscreen.log")
-[ -n "$frame" ] || fail "the offscreen fingertrack-view did not say which frame it drew"
-"$checker" "$work/offscreen.png" "$replay" "$frame" "$downsample" || fail "the offscreen screenshot does not show the truth"
+# FT_VIEWER_SCREENSHOT_COPY=FILE keeps the Xvfb screenshot (the work directory is removed).
 if [ -n "${FT_VIEWER_SCREENSHOT_COPY:-}" ]; then cp "$work/screenshot.png" "$FT_VIEWER_SCREENSHOT_COPY"; fi
 echo "viewer_e2e: passed"
