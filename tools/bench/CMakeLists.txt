@@ -20,6 +20,13 @@ if(FT_BUILD_TESTS)
       -DBENCH=$<TARGET_FILE:fingertrack-bench>
       -DOUT=${CMAKE_CURRENT_BINARY_DIR}/perf_smoke
       -P ${CMAKE_CURRENT_SOURCE_DIR}/perf_smoke.cmake)
+  # The same for `fingertrack-bench calibration`: every figure per scenario; goals are asserted by
+  # tests/calibration.
+  add_test(NAME bench_calibration_smoke
+    COMMAND ${CMAKE_COMMAND}
+      -DBENCH=$<TARGET_FILE:fingertrack-bench>
+      -DOUT=${CMAKE_CURRENT_BINARY_DIR}/calibration_smoke
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/calibration_smoke.cmake)
 endif()
 
 # Users benchmark the tracker on their own replays without a build tree.
