@@ -1,6 +1,8 @@
 #include "fingertrack/rig/virtual_rig.hpp"
 
 #include <arv.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -31,6 +33,7 @@ constexpr std::int64_t kLegacyIdCount = 65535;
 /// Nice value of the cameras' serving threads: a camera is hardware of its own, and on a busy
 /// host a thread at nice 0 wakes late enough to miss frame instants.
 constexpr int kServingNice = -10;
+constexpr int kServingRealtimePriority = 10;
 
 /// Sets the calling thread's nice value (new threads inherit it); returns the previous one.
 int setThreadNice(int value) {
@@ -349,10 +352,21 @@ void VirtualRig::start() {
   startRendering();
   Impl& m = *impl_;
   for (std::size_t c = 0; c < m.options.interfaces.size(); ++c) {
-    // The camera's thread starts in its constructor and inherits this thread's nice value.
+    // The camera's thread starts in its constructor and inherits this thread's nice value and
+    // scheduling policy.
     const int nice = setThreadNice(kServingNice);
+    int policy = SCHED_OTHER;
+    sched_param param{};
+    pthread_getschedparam(pthread_self(), &policy, &param);
+    if (m.options.realtime_serving) {
+      sched_param realtime{};
+      realtime.sched_priority = kServingRealtimePriority;
+      if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &realtime) != 0)
+        throw InputError("virtual rig", "realtime_serving", "true", "SCHED_FIFO is not permitted (root needed)");
+    }
     ArvGvFakeCamera* camera = arv_gv_fake_camera_new_full(m.options.interfaces[c].c_str(),
                                                           m.options.serials[c].c_str(), nullptr);
+    pthread_setschedparam(pthread_self(), policy, &param);
     setThreadNice(nice);
     if (camera == nullptr || !arv_gv_fake_camera_is_running(camera)) {
       if (camera != nullptr) g_object_unref(camera);

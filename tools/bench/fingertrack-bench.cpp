@@ -234,6 +234,7 @@ int main(int argc, char** argv) {
   rig->add_option("--seconds", rig_options.seconds, "length of the daemon run, s")->capture_default_str();
   rig->add_option("--packet-loss", rig_options.rig.packet_loss, "share of GVSP packets dropped")->capture_default_str();
   rig->add_option("--packet-size", rig_options.rig.packet_size_bytes, "GevSCPSPacketSize, bytes")->capture_default_str();
+  rig->add_flag("--realtime", rig_options.rig.realtime_serving, "the cameras' serving threads run SCHED_FIFO");
   for (CLI::App* command : {static_cast<CLI::App*>(&app), accuracy, latency, all}) {
     command->add_option("--json", out.json, "write the results as JSON to this file");
     command->add_option("--markdown", out.markdown,

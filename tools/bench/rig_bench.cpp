@@ -214,9 +214,9 @@ std::string rigBenchTable(const RigBenchResult& r) {
   char line[512];
   std::snprintf(line, sizeof line,
                 "virtual rig: %s, %d x %d Mono8 at %.1f fps for %.0f s, packet size %d, packet loss %.2f %%, "
-                "load average %.1f\n",
+                "serving threads %s, load average %.1f\n",
                 o.scenario.c_str(), o.width_px, o.height_px, o.fps_hz, r.options.seconds, o.packet_size_bytes,
-                100.0 * o.packet_loss, r.load_average_1min);
+                100.0 * o.packet_loss, o.realtime_serving ? "SCHED_FIFO" : "nice -10", r.load_average_1min);
   out << line;
   std::snprintf(line, sizeof line, "served: %.2f frames per second per camera on average\n", r.fps_served);
   out << line;
@@ -257,7 +257,8 @@ std::string rigBenchJson(const RigBenchResult& r, const std::string& machine) {
   out << "{\n  \"machine\": \"" << machine << "\",\n  \"scenario\": \"" << o.scenario << "\",\n  \"width_px\": "
       << o.width_px << ",\n  \"height_px\": " << o.height_px << ",\n  \"fps_hz\": " << o.fps_hz
       << ",\n  \"seconds\": " << r.options.seconds << ",\n  \"packet_size_bytes\": " << o.packet_size_bytes
-      << ",\n  \"packet_loss\": " << o.packet_loss << ",\n  \"load_average_1min\": " << r.load_average_1min
+      << ",\n  \"packet_loss\": " << o.packet_loss << ",\n  \"realtime_serving\": "
+      << (o.realtime_serving ? "true" : "false") << ",\n  \"load_average_1min\": " << r.load_average_1min
       << ",\n  \"fps_served\": " << r.fps_served << ",\n  \"cameras\": [";
   for (int c = 0; c < 2; ++c) {
     const RigCameraResult& cam = r.cameras[c];

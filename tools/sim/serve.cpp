@@ -78,6 +78,8 @@ CLI::App* addServeCommand(CLI::App& app, ServeOptions& o) {
       ->delimiter(',');
   serve->add_option("--packet-size", o.rig.packet_size_bytes, "GevSCPSPacketSize, bytes (default 8192)");
   serve->add_option("--ring", o.rig.ring_frames, "frame sets rendered ahead (default 32)");
+  serve->add_flag("--realtime", o.rig.realtime_serving,
+                  "the cameras' serving threads run SCHED_FIFO (root), not nice -10");
   serve->add_option("--seed", o.rig.seed, "random seed (default: the scenario's)");
   serve->add_option("--out", o.out_dir, "directory for calibration.yaml, glove.yaml, fingertrackd.yaml (default .)");
   serve->add_option("--truth", o.truth_file, "ground truth of the served frames (default OUT/truth.csv)");

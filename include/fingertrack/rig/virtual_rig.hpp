@@ -52,6 +52,10 @@ struct VirtualRigOptions {
   int ring_frames = 32;
   /// 0 keeps the scenario's seed.
   std::uint64_t seed = 0;
+  /// The cameras' serving threads run SCHED_FIFO (priority 10) instead of nice −10, as a
+  /// camera's own hardware would keep its frame instants; needs root. For benchmarks: the
+  /// fake camera busy-waits the last millisecond before each frame instant.
+  bool realtime_serving = false;
   /// Remember which of the first this many frames each camera served (served()); 0 = none.
   std::int64_t record_served = 0;
 
