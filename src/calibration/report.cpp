@@ -11,7 +11,7 @@
 
 #include "fingertrack/calibration/coverage.hpp"
 #include "fingertrack/core/input_error.hpp"
-#include "fingertrack/stereo/epipolar.hpp"
+#include "fingertrack/calibration/table_frame.hpp"
 
 namespace fingertrack::calibration {
 namespace {
@@ -220,14 +220,7 @@ std::vector<std::optional<std::array<Vec2, 2>>> sampleResiduals(const SelfCalibr
     if (i < result.inlier.size() && result.inlier[i]) {
       p_world = rig.camera(0).T_world_cam * result.points_cam0[i];
     } else {
-      std::array<TriangulationInput, 2> observations;
-      for (CameraIndex c = 0; c < 2; ++c) {
-        const auto ci = static_cast<std::size_t>(c);
-        observations[ci].camera = c;
-        observations[ci].point.pixel = samples[i].pixel[ci];
-        observations[ci].point.normalized = rig.camera(c).model.pixelToNormalized(samples[i].pixel[ci]);
-      }
-      p_world = triangulate(rig, observations);
+      p_world = triangulateSample(rig, samples[i]);
     }
     if (!p_world) continue;
     std::array<Vec2, 2> r;

@@ -18,19 +18,23 @@ Violations TableFrameOptions::validate() const {
   return checks.take();
 }
 
+std::optional<Vec3> triangulateSample(const Rig& rig, const PointSample& sample) {
+  std::array<TriangulationInput, 2> observations;
+  for (CameraIndex c = 0; c < 2; ++c) {
+    const auto ci = static_cast<std::size_t>(c);
+    observations[ci].camera = c;
+    observations[ci].point.pixel = sample.pixel[ci];
+    observations[ci].point.normalized = rig.camera(c).model.pixelToNormalized(sample.pixel[ci]);
+  }
+  return triangulate(rig, observations);
+}
+
 Vec3 restingMarkerPosition(const Rig& rig, std::span<const PointSample> samples,
                            const TableFrameOptions& options, const std::string& source) {
   throwIfInvalid("TableFrameOptions", options.validate());
   std::array<std::vector<double>, 3> coordinates;
   for (const PointSample& sample : samples) {
-    std::array<TriangulationInput, 2> observations;
-    for (CameraIndex c = 0; c < 2; ++c) {
-      const auto ci = static_cast<std::size_t>(c);
-      observations[ci].camera = c;
-      observations[ci].point.pixel = sample.pixel[ci];
-      observations[ci].point.normalized = rig.camera(c).model.pixelToNormalized(sample.pixel[ci]);
-    }
-    if (const std::optional<Vec3> p = triangulate(rig, observations))
+    if (const std::optional<Vec3> p = triangulateSample(rig, sample))
       for (int k = 0; k < 3; ++k) coordinates[static_cast<std::size_t>(k)].push_back((*p)[k]);
   }
   const auto found = static_cast<int>(coordinates[0].size());

@@ -88,8 +88,10 @@ std::string estimateLine(std::vector<PointSample> samples, SelfCalibrationOption
                   samples.size(), r.cameras[0].focal_px, r.cameras[0].focal_sigma_pct, r.cameras[1].focal_px,
                   r.cameras[1].focal_sigma_pct, r.cameras[0].rms_px, r.cameras[1].rms_px, r.outliers);
   } catch (const InputError& error) {
+    // One terminal line: the rule's first clause says enough while the capture goes on.
+    const std::string rule = error.rule().substr(0, error.rule().find(';'));
     std::snprintf(line, sizeof line, "estimate from %zu samples: not determined yet (%s)", samples.size(),
-                  error.rule().c_str());
+                  rule.substr(0, 100).c_str());
   }
   return line;
 }

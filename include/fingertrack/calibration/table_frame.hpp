@@ -4,6 +4,7 @@
 // then x towards the +x spot, z up (away from the table, towards the cameras), y = z × x, the
 // origin on the table top under the first spot, so that AR content and the chess board register
 // to the table. It is written as T_world_cam0 into the calibration file.
+#include <optional>
 #include <span>
 #include <string>
 
@@ -26,6 +27,9 @@ struct TableFrameOptions {
 
   Violations validate() const;
 };
+
+/// One sample triangulated with the rig (world frame); nullopt for degenerate geometry.
+std::optional<Vec3> triangulateSample(const Rig& rig, const PointSample& sample);
 
 /// The marker's position in the rig's world frame: the median of the samples' triangulations
 /// (robust to a few mismatched frames). Throws InputError(source, …) with fewer than
