@@ -19,23 +19,7 @@ url='udpm://239.255.76.67:7667?ttl=0'
 recv_url="$url&recv_buf_size=4194304"
 export PYTHONPATH="$types_dir"
 
-pids=""
-cleanup() {
-  for pid in $pids; do kill "$pid" 2>/dev/null || true; done
-  for pid in $pids; do wait "$pid" 2>/dev/null || true; done
-  rm -rf "$work"
-}
-trap cleanup EXIT
-trap 'exit 130' INT TERM HUP
-
-# A process that was waited for is no longer ours to kill.
-forget() {
-  pids=$(echo " $pids " | sed "s/ $1 / /")
-}
-fail() {
-  echo "FAILED: $*" >&2
-  exit 1
-}
+. "$(dirname "$0")/../support/script_processes.sh"
 # Waits for a subscriber's ready file while the subscriber runs (30 s hang guard).
 await_ready() {
   tries=0

@@ -23,21 +23,7 @@ recv_url="$url&recv_buf_size=4194304"
 width=640 height=512 fps=100 scenario=chess
 export PYTHONPATH="$types_dir"
 
-pids=""
-cleanup() {
-  for pid in $pids; do kill "$pid" 2>/dev/null || true; done
-  for pid in $pids; do wait "$pid" 2>/dev/null || true; done
-  rm -rf "$work"
-}
-trap cleanup EXIT
-trap 'exit 130' INT TERM HUP
-forget() {
-  pids=$(echo " $pids " | sed "s/ $1 / /")
-}
-fail() {
-  echo "FAILED: $*" >&2
-  exit 1
-}
+. "$(dirname "$0")/../support/script_processes.sh"
 # Waits until FILE contains TEXT while PID runs (30 s hang guard).
 await_text() {
   tries=0
