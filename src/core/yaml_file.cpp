@@ -54,6 +54,9 @@ YamlMap YamlMap::openFile(const std::string& path) {
       throw InputError(path, "line " + std::to_string(line), "", "is not valid YAML (" + match[2].str() + ")");
     }
     throw InputError(path, "", "", "is not valid YAML (" + e.err + ")");
+  } catch (const std::exception& e) {
+    // OpenCV's parser also lets standard exceptions through (found by fuzzing).
+    throw InputError(path, "", "", std::string("is not valid YAML (") + e.what() + ")");
   }
   if (!shared->storage.isOpened()) throw InputError(path, "", "", "is not valid YAML");
   cv::FileNode root = shared->storage.root();
@@ -158,10 +161,16 @@ Eigen::MatrixXd YamlMap::matrix(const std::string& key, int rows, int cols) cons
   const std::string shape = std::to_string(rows) + "x" + std::to_string(cols);
   Eigen::MatrixXd result(rows, cols);
   if (isOpenCvMatrix(node)) {
+    // The declared shape first: OpenCV would allocate whatever a (possibly corrupt) file claims.
+    const cv::FileNode declared_rows = node["rows"], declared_cols = node["cols"];
+    if (!declared_rows.isInt() || !declared_cols.isInt() || static_cast<int>(declared_rows) != rows ||
+        static_cast<int>(declared_cols) != cols) {
+      fail(key, describeNode(declared_rows) + "x" + describeNode(declared_cols), "must be a " + shape + " matrix");
+    }
     cv::Mat mat;
     try {
       node >> mat;
-    } catch (const cv::Exception&) {
+    } catch (const std::exception&) {
       fail(key, describeNode(node), "must be a readable opencv-matrix");
     }
     if (mat.rows != rows || mat.cols != cols || mat.channels() != 1) {
