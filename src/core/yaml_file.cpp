@@ -42,7 +42,7 @@ YamlMap YamlMap::openFile(const std::string& path) {
   std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   // OpenCV insists on its "%YAML:1.0" directive; people write plain YAML, so supply it.
   const bool directive_added = text.rfind("%YAML", 0) != 0;
-  if (directive_added) text = "%YAML:1.0\n" + text;
+  if (directive_added) text.insert(0, "%YAML:1.0\n");
   try {
     shared->storage.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
   } catch (const cv::Exception& e) {
