@@ -4,6 +4,7 @@
 // scored by its reprojection residual. Ambiguity is resolved later by the chain matcher.
 // Everything here runs on the tracking path: no exceptions, no allocation once the output vector
 // has grown, and no NaN ever leaves (a degenerate pair is dropped, not reported).
+#include <cstdint>
 #include <optional>
 #include <span>
 #include <vector>
@@ -57,11 +58,47 @@ void undistortPoints(const CameraModel& camera, std::span<const Vec2> pixels,
 std::optional<double> epipolarDistancePx(const CameraModel& camera_b, const Mat3& essential_ab,
                                          const ImagePoint& point_a, const ImagePoint& point_b);
 
+/// Working memory of findStereoCandidates: once it has grown to the largest blob count seen, a
+/// call allocates nothing.
+struct StereoScratch {
+  /// Camera b's points bucketed by the epipolar plane they lie in (its angle about the baseline):
+  /// bucket k holds, in ascending order, every point that can be within the band of an epipolar
+  /// line whose plane angle falls into bucket k. CSR: bucket k is
+  /// bucket_points[bucket_start[k] .. bucket_start[k + 1]).
+  std::vector<int> bucket_start;
+  std::vector<int> bucket_points;
+  /// Per point of b: first bucket and number of buckets it is entered into.
+  std::vector<int> first_bucket, bucket_span;
+  /// Prior gating (findStereoCandidatesNearPrior): which points may take part.
+  std::vector<std::uint8_t> usable_a, usable_b;
+  /// Predicted markers' pixels in cameras a and b.
+  std::vector<Vec2> predicted_a, predicted_b;
+};
+
 /// All candidates between cameras a and b, appended to `out` after clearing it. Blob indices
-/// are positions in points_a / points_b.
+/// are positions in points_a / points_b. Order: by blob_a, then blob_b.
+/// Each point of a is tested only against the points of b in its epipolar bucket (about linear
+/// in the blob count); the bucketing is conservative, so the result is exactly that of testing
+/// every pair (tests/stereo keeps that brute-force reference and compares).
+void findStereoCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
+                          std::span<const ImagePoint> points_a, std::span<const ImagePoint> points_b,
+                          const EpipolarOptions& options, StereoScratch& scratch,
+                          std::vector<StereoCandidate>& out);
+/// As above with a scratch per thread (no allocation in steady state either).
 void findStereoCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
                           std::span<const ImagePoint> points_a, std::span<const ImagePoint> points_b,
                           const EpipolarOptions& options, std::vector<StereoCandidate>& out);
+
+/// The candidates of findStereoCandidates whose two blobs both lie within `gate_px` (pixels) of
+/// the reprojection of one of the predicted markers `predicted_world` in their camera; the
+/// others are never triangulated. Same order; exactly the subset of the full result with both
+/// blobs inside the gates. Predicted markers that do not project (behind a camera) gate nothing.
+void findStereoCandidatesNearPrior(const Rig& rig, CameraIndex a, CameraIndex b,
+                                   std::span<const ImagePoint> points_a,
+                                   std::span<const ImagePoint> points_b,
+                                   std::span<const Vec3> predicted_world, double gate_px,
+                                   const EpipolarOptions& options, StereoScratch& scratch,
+                                   std::vector<StereoCandidate>& out);
 
 struct TriangulationInput {
   CameraIndex camera = 0;

@@ -1,0 +1,261 @@
+// The bucketed findStereoCandidates against the loop over every pair it replaced (kept here as
+// the reference): the same candidates, bit for bit, in the same order.
+#include <algorithm>
+#include <array>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "fingertrack/stereo/epipolar.hpp"
+#include "synthetic_rig.hpp"
+
+namespace fingertrack {
+namespace {
+
+using testing::makeSyntheticRig;
+using testing::SyntheticRigSpec;
+
+/// The implementation before the bucketing: every point of a against every point of b.
+void referenceCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
+                         std::span<const ImagePoint> points_a, std::span<const ImagePoint> points_b,
+                         const EpipolarOptions& options, std::vector<StereoCandidate>& out) {
+  out.clear();
+  const Mat3 essential_ab = rig.essential(a, b);
+  const CameraModel& camera_b = rig.camera(b).model;
+  const auto depth_allowed = [&](CameraIndex camera, const Vec3& p_world) {
+    const Pose3 T_cam_world = rig.camera(camera).T_world_cam.inverse(Eigen::Isometry);
+    const double depth = T_cam_world.linear().row(2).dot(p_world) + T_cam_world.translation().z();
+    return depth >= options.min_depth && depth <= options.max_depth;
+  };
+  std::array<TriangulationInput, 2> pair{TriangulationInput{a, {}}, TriangulationInput{b, {}}};
+  for (size_t i = 0; i < points_a.size(); ++i) {
+    pair[0].point = points_a[i];
+    for (size_t j = 0; j < points_b.size(); ++j) {
+      const std::optional<double> distance_px =
+          epipolarDistancePx(camera_b, essential_ab, points_a[i], points_b[j]);
+      if (!distance_px || *distance_px > options.band_px) continue;
+      pair[1].point = points_b[j];
+      double rms_px = 0.0;
+      const std::optional<Vec3> p_world = triangulate(rig, pair, &rms_px);
+      if (!p_world || !(rms_px <= options.max_reprojection_px)) continue;
+      if (!depth_allowed(a, *p_world) || !depth_allowed(b, *p_world)) continue;
+      out.push_back({a, b, static_cast<int>(i), static_cast<int>(j), *p_world, *distance_px,
+                     rms_px});
+    }
+  }
+}
+
+void expectSame(const std::vector<StereoCandidate>& expected,
+                const std::vector<StereoCandidate>& actual, const char* what) {
+  ASSERT_EQ(actual.size(), expected.size()) << what;
+  for (size_t k = 0; k < expected.size(); ++k) {
+    EXPECT_EQ(actual[k].camera_a, expected[k].camera_a) << what << " #" << k;
+    EXPECT_EQ(actual[k].camera_b, expected[k].camera_b) << what << " #" << k;
+    EXPECT_EQ(actual[k].blob_a, expected[k].blob_a) << what << " #" << k;
+    EXPECT_EQ(actual[k].blob_b, expected[k].blob_b) << what << " #" << k;
+    EXPECT_EQ(actual[k].p_world, expected[k].p_world) << what << " #" << k;
+    EXPECT_EQ(actual[k].epipolar_distance_px, expected[k].epipolar_distance_px) << what;
+    EXPECT_EQ(actual[k].reprojection_rms_px, expected[k].reprojection_rms_px) << what;
+  }
+}
+
+Rig withDistortion(const Rig& rig, double k1, double k2) {
+  std::vector<RigCamera> cameras;
+  for (int i = 0; i < rig.cameraCount(); ++i) {
+    CameraIntrinsics intrinsics = rig.camera(i).model.intrinsics();
+    intrinsics.distortion[0] = k1;
+    intrinsics.distortion[1] = k2;
+    cameras.push_back({CameraModel(intrinsics), rig.camera(i).T_world_cam});
+  }
+  return Rig(std::move(cameras));
+}
+
+/// Two cameras with the same orientation side by side: the epipole is at infinity.
+Rig parallelRig() {
+  std::vector<RigCamera> cameras;
+  for (int i = 0; i < 2; ++i) {
+    Pose3 T_world_cam = Pose3::Identity();
+    T_world_cam.translation() = Vec3(-0.125 + 0.25 * i, 0.0, -1.0);
+    T_world_cam.linear() << 1, 0, 0, 0, 1, 0, 0, 0, 1;
+    cameras.push_back({CameraModel(testing::syntheticIntrinsics(i)), T_world_cam});
+  }
+  return Rig(std::move(cameras));
+}
+
+/// Uniform pixels over the whole image, plus the corners and edge midpoints.
+std::vector<ImagePoint> randomPoints(const CameraModel& camera, int count, std::mt19937_64& rng) {
+  const double width = camera.intrinsics().width_px;
+  const double height = camera.intrinsics().height_px;
+  std::uniform_real_distribution<double> x(0.0, width - 1.0), y(0.0, height - 1.0);
+  std::vector<Vec2> pixels;
+  for (int k = 0; k < count; ++k) pixels.emplace_back(x(rng), y(rng));
+  for (const double u : {0.0, 0.5 * width, width - 1.0}) {
+    for (const double v : {0.0, 0.5 * height, height - 1.0}) pixels.emplace_back(u, v);
+  }
+  std::shuffle(pixels.begin(), pixels.end(), rng);
+  std::vector<ImagePoint> points;
+  undistortPoints(camera, pixels, points);
+  return points;
+}
+
+/// Markers of a hand-sized cloud seen by both cameras (with pixel noise), among random blobs.
+void simulatedPoints(const Rig& rig, CameraIndex a, CameraIndex b, int markers, int spurious,
+                     std::mt19937_64& rng, std::vector<ImagePoint>& points_a,
+                     std::vector<ImagePoint>& points_b) {
+  std::normal_distribution<double> noise(0.0, 0.3);
+  std::vector<Vec2> pixels_a, pixels_b;
+  while (static_cast<int>(pixels_a.size()) < markers) {
+    const Vec3 p = testing::uniformInBox(rng, Vec3(0.25, 0.25, 0.2));
+    const std::optional<Vec2> pa = rig.project(a, p);
+    const std::optional<Vec2> pb = rig.project(b, p);
+    if (!pa || !pb || !rig.camera(a).model.inImage(*pa, 0.0) ||
+        !rig.camera(b).model.inImage(*pb, 0.0)) {
+      continue;
+    }
+    pixels_a.push_back(*pa + Vec2(noise(rng), noise(rng)));
+    pixels_b.push_back(*pb + Vec2(noise(rng), noise(rng)));
+  }
+  std::vector<ImagePoint> clutter = randomPoints(rig.camera(a).model, spurious, rng);
+  for (const ImagePoint& point : clutter) pixels_a.push_back(point.pixel);
+  clutter = randomPoints(rig.camera(b).model, spurious, rng);
+  for (const ImagePoint& point : clutter) pixels_b.push_back(point.pixel);
+  std::shuffle(pixels_a.begin(), pixels_a.end(), rng);
+  std::shuffle(pixels_b.begin(), pixels_b.end(), rng);
+  undistortPoints(rig.camera(a).model, pixels_a, points_a);
+  undistortPoints(rig.camera(b).model, pixels_b, points_b);
+}
+
+struct RigCase {
+  const char* name;
+  Rig rig;
+  CameraIndex a, b;
+};
+
+std::vector<RigCase> rigCases() {
+  std::vector<RigCase> cases;
+  for (const double separation : {40.0, 75.0, 110.0}) {
+    SyntheticRigSpec spec;
+    spec.separation_deg = separation;
+    cases.push_back({"converging", makeSyntheticRig(spec), 0, 1});
+  }
+  SyntheticRigSpec three;
+  three.camera_count = 3;
+  three.separation_deg = 60.0;
+  cases.push_back({"three cameras, 2 → 0", makeSyntheticRig(three), 2, 0});
+  cases.push_back({"strong barrel", withDistortion(makeSyntheticRig(), -0.35, 0.12), 0, 1});
+  cases.push_back({"pincushion", withDistortion(makeSyntheticRig(), 0.2, 0.05), 1, 0});
+  cases.push_back({"parallel", parallelRig(), 0, 1});
+  return cases;
+}
+
+TEST(BucketedCandidates, SameAsEveryPairOnRandomPointsIncludingImageEdges) {
+  std::mt19937_64 rng(7);
+  StereoScratch scratch;
+  std::vector<StereoCandidate> expected, actual;
+  size_t total = 0;
+  for (const RigCase& c : rigCases()) {
+    for (const int count : {0, 1, 5, 50, 300}) {
+      for (const double band_px : {0.5, 2.0, 20.0}) {
+        EpipolarOptions options;
+        options.band_px = band_px;
+        options.max_reprojection_px = band_px;
+        const std::vector<ImagePoint> points_a = randomPoints(c.rig.camera(c.a).model, count, rng);
+        const std::vector<ImagePoint> points_b = randomPoints(c.rig.camera(c.b).model, count, rng);
+        referenceCandidates(c.rig, c.a, c.b, points_a, points_b, options, expected);
+        findStereoCandidates(c.rig, c.a, c.b, points_a, points_b, options, scratch, actual);
+        expectSame(expected, actual, c.name);
+        total += expected.size();
+      }
+    }
+  }
+  EXPECT_GT(total, 1000u);  // the comparison is not vacuous
+}
+
+TEST(BucketedCandidates, SameAsEveryPairOnSimulatedMarkersAmongClutter) {
+  std::mt19937_64 rng(8);
+  StereoScratch scratch;
+  std::vector<ImagePoint> points_a, points_b;
+  std::vector<StereoCandidate> expected, actual;
+  for (const RigCase& c : rigCases()) {
+    for (const int spurious : {0, 20, 50, 200}) {
+      simulatedPoints(c.rig, c.a, c.b, 4, spurious, rng, points_a, points_b);
+      referenceCandidates(c.rig, c.a, c.b, points_a, points_b, EpipolarOptions{}, expected);
+      findStereoCandidates(c.rig, c.a, c.b, points_a, points_b, EpipolarOptions{}, scratch, actual);
+      expectSame(expected, actual, c.name);
+      // The per-thread-scratch overload is the same function.
+      findStereoCandidates(c.rig, c.a, c.b, points_a, points_b, EpipolarOptions{}, actual);
+      expectSame(expected, actual, c.name);
+      if (c.rig.cameraCount() == 2 && spurious == 0) {
+        EXPECT_GE(expected.size(), 4u) << c.name;
+      }
+    }
+  }
+}
+
+TEST(BucketedCandidates, SteadyStateReusesTheScratchAndOutput) {
+  const Rig rig = makeSyntheticRig();
+  std::mt19937_64 rng(9);
+  std::vector<ImagePoint> points_a, points_b;
+  simulatedPoints(rig, 0, 1, 4, 100, rng, points_a, points_b);
+  StereoScratch scratch;
+  std::vector<StereoCandidate> out;
+  findStereoCandidates(rig, 0, 1, points_a, points_b, EpipolarOptions{}, scratch, out);
+  const std::array<const void*, 5> before{scratch.bucket_start.data(), scratch.bucket_points.data(),
+                                          scratch.first_bucket.data(), scratch.bucket_span.data(),
+                                          out.data()};
+  // The buckets are narrow: each point of b sits in a few of them, not in all (which would be
+  // the quadratic loop again).
+  const size_t buckets = scratch.bucket_start.size() - 1;
+  EXPECT_GE(buckets, 4 * points_b.size() - 1);
+  EXPECT_LT(scratch.bucket_points.size(), 4 * points_b.size());
+  const std::vector<ImagePoint> fewer_a(points_a.begin(), points_a.begin() + 60);
+  for (int k = 0; k < 3; ++k) {
+    findStereoCandidates(rig, 0, 1, k == 1 ? std::span<const ImagePoint>(fewer_a) : points_a,
+                         points_b, EpipolarOptions{}, scratch, out);
+    const std::array<const void*, 5> after{scratch.bucket_start.data(), scratch.bucket_points.data(),
+                                           scratch.first_bucket.data(), scratch.bucket_span.data(),
+                                           out.data()};
+    EXPECT_EQ(after, before);
+  }
+}
+
+TEST(PriorGatedCandidates, AreExactlyTheCandidatesWithBothBlobsNearAPredictedMarker) {
+  std::mt19937_64 rng(10);
+  StereoScratch scratch;
+  std::vector<ImagePoint> points_a, points_b;
+  std::vector<StereoCandidate> all, gated;
+  size_t kept_total = 0, dropped_total = 0;
+  for (const RigCase& c : rigCases()) {
+    simulatedPoints(c.rig, c.a, c.b, 0, 200, rng, points_a, points_b);
+    // Predicted markers: world points of some of the candidates, nudged, and one behind camera a.
+    referenceCandidates(c.rig, c.a, c.b, points_a, points_b, EpipolarOptions{}, all);
+    std::vector<Vec3> predicted;
+    for (size_t k = 0; k < all.size(); k += 7) predicted.push_back(all[k].p_world + Vec3(0.002, 0, 0));
+    predicted.push_back(c.rig.camera(c.a).T_world_cam * Vec3(0, 0, -1.0));
+    const double gate_px = 12.0;
+    findStereoCandidatesNearPrior(c.rig, c.a, c.b, points_a, points_b, predicted, gate_px,
+                                  EpipolarOptions{}, scratch, gated);
+    const auto near = [&](CameraIndex camera, const ImagePoint& point) {
+      return std::any_of(predicted.begin(), predicted.end(), [&](const Vec3& p) {
+        const std::optional<Vec2> pixel = c.rig.project(camera, p);
+        return pixel && (*pixel - point.pixel).norm() <= gate_px;
+      });
+    };
+    std::vector<StereoCandidate> expected;
+    for (const StereoCandidate& candidate : all) {
+      if (near(c.a, points_a[static_cast<size_t>(candidate.blob_a)]) &&
+          near(c.b, points_b[static_cast<size_t>(candidate.blob_b)])) {
+        expected.push_back(candidate);
+      }
+    }
+    expectSame(expected, gated, c.name);
+    kept_total += expected.size();
+    dropped_total += all.size() - expected.size();
+  }
+  EXPECT_GT(kept_total, 0u);
+  EXPECT_GT(dropped_total, 0u);
+}
+
+}  // namespace
+}  // namespace fingertrack
