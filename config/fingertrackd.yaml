@@ -75,6 +75,10 @@ pipeline:
   queue_capacity: 4
   # capture threads wake up this often to check for shutdown, ms
   grab_timeout_ms: 100
+  # a camera without a frame for this many frame periods (and stall_min_ms) is stalled
+  stall_periods: 3
+  # the shortest silence that counts as a stall, ms
+  stall_min_ms: 30
   # learn static reflections for this long at start while no glove is seen, s; 0 = off
   mask_learn_s: 0
   # where the static-reflection mask is saved (and loaded from when it exists)

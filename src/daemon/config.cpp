@@ -60,6 +60,8 @@ std::vector<Field> fields(DaemonConfig& c) {
       {"pipeline.pair_tolerance_ms", &c.pair_tolerance_ms, "stereo pairing tolerance, ms; 0 = min(1/4 frame period, 2 ms)"},
       {"pipeline.queue_capacity", &c.queue_capacity, "frame sets waiting for tracking (live sources); the oldest is dropped when full"},
       {"pipeline.grab_timeout_ms", &c.grab_timeout_ms, "capture threads wake up this often to check for shutdown, ms"},
+      {"pipeline.stall_periods", &c.stall_periods, "a camera without a frame for this many frame periods (and stall_min_ms) is stalled"},
+      {"pipeline.stall_min_ms", &c.stall_min_ms, "the shortest silence that counts as a stall, ms"},
       {"pipeline.mask_learn_s", &c.mask_learn_s, "learn static reflections for this long at start while no glove is seen, s; 0 = off"},
       {"pipeline.mask_file", &c.mask_file, "where the static-reflection mask is saved (and loaded from when it exists)"},
       {"pipeline.record_file", &c.record_file, "LCM log of the blobs of every frame set plus the outputs (blobs:FILE replays it)"},
@@ -191,6 +193,8 @@ Violations DaemonConfig::validate() const {
   checks.inRange("pipeline.pair_tolerance_ms", pair_tolerance_ms, 0.0, 1000.0);
   checks.inRange("pipeline.queue_capacity", queue_capacity, 1, 1024);
   checks.inRange("pipeline.grab_timeout_ms", grab_timeout_ms, 1.0, 10000.0);
+  checks.inRange("pipeline.stall_periods", stall_periods, 1.0, 1000.0);
+  checks.inRange("pipeline.stall_min_ms", stall_min_ms, 1.0, 60000.0);
   checks.inRange("pipeline.mask_learn_s", mask_learn_s, 0.0, 600.0);
   checks.inRange("pipeline.run_seconds", run_seconds, 0.0, 1e9);
   checks.require(!aravis_trigger || parseAravisTrigger(*aravis_trigger).has_value(),

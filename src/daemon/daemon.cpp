@@ -103,7 +103,19 @@ struct Daemon::Impl {
   PairingStatus pairing;
   const TrackStep* last_step = nullptr;
 
-  explicit Impl(DaemonConfig c) : config(std::move(c)), spec(parseSourceSpec(config.source)) {
+  /// Per camera, the time of its latest frame on the run's clock (0: none yet) and its frame
+  /// period; written by the capture threads (live), read by the tracking thread.
+  std::array<std::atomic<TimeNs>, kMaxCameras> last_frame_ns{};
+  std::array<std::atomic<TimeNs>, kMaxCameras> frame_period_ns{};
+  /// Offline the run's clock is the source's: the newest frame time seen, from the first one.
+  TimeNs source_now_ns = 0;
+  TimeNs clock_start_ns = 0;
+  std::vector<CameraHealth> camera_health;
+  TimeNs last_step_t_ns = INT64_MIN;
+  std::vector<std::vector<Blob>> no_blobs;
+
+  Impl(DaemonConfig c, const SourceDecorator& decorate)
+      : config(std::move(c)), spec(parseSourceSpec(config.source)) {
     std::string calibration = config.calibration_file;
     std::string glove_file = config.glove_file;
     if (spec.kind == "replay") {
@@ -119,6 +131,7 @@ struct Daemon::Impl {
     if (!glove_file.empty()) glove = loadGlove(glove_file);
 
     source = openSource(config, rig.cameraCount());
+    if (source && decorate) source = decorate(std::move(source));
     if (auto* cameras = dynamic_cast<AravisSource*>(source.get()); cameras && config.aravis_trigger &&
         parseAravisTrigger(*config.aravis_trigger)->mode == AravisTrigger::Mode::kSoftware)
       software_trigger = cameras;
@@ -159,6 +172,8 @@ struct Daemon::Impl {
       if (config.mask_learn_s > 0) startMaskLearning();
     }
     camera_lost.assign(static_cast<std::size_t>(rig.cameraCount()), false);
+    if (source) camera_health.assign(static_cast<std::size_t>(source->cameraCount()), CameraHealth{});
+    no_blobs.assign(static_cast<std::size_t>(rig.cameraCount()), {});
   }
 
   bool live() const { return source && source->live(); }
@@ -248,7 +263,7 @@ struct Daemon::Impl {
     grabs += step.grab.event.type == GrabEventType::kGrab ? 1 : 0;
     releases += step.grab.event.type == GrabEventType::kRelease ? 1 : 0;
     calibration_health->update(step.measurements);
-    ++sets_tracked;
+    last_step_t_ns = t_ns;
   }
 
   void trackSet(const FrameSet& set) noexcept {
@@ -261,6 +276,7 @@ struct Daemon::Impl {
     const TrackStep& step = tracker->process(set.t_ns, views);
     last_step = &step;
     track(set.t_ns, set.frames[0]->sequence, set.arrival_t_ns, wallOffset(), step);
+    ++sets_tracked;
     publishDebugImages(set, step, FrameMetadata{set.t_ns, wallOffset(), set.frames[0]->sequence});
     learnMask(step, set.t_ns);
     const double processing = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
@@ -276,11 +292,86 @@ struct Daemon::Impl {
     frames_unpaired = unpaired;
   }
 
+  /// Every frame a camera delivers, before pairing. Live: on its capture thread.
+  void noteFrame(CameraIndex camera, const CameraFrame& frame) noexcept {
+    const auto c = static_cast<std::size_t>(camera);
+    const TimeNs previous = last_frame_ns[c].load();
+    if (previous != 0 && frame.t_ns > previous) {
+      const TimeNs interval = (frame.t_ns - previous) / (1 + std::max<std::int64_t>(0, frame.dropped_before));
+      const TimeNs period = frame_period_ns[c].load();
+      // A stall's silence is not the frame rate: much longer intervals leave the estimate alone.
+      if (period == 0)
+        frame_period_ns[c] = interval;
+      else if (interval <= 2 * period)
+        frame_period_ns[c] = period + (interval - period) / 8;
+    }
+    last_frame_ns[c] = frame.t_ns;
+    if (!live()) {
+      if (clock_start_ns == 0) clock_start_ns = frame.t_ns;
+      source_now_ns = std::max(source_now_ns, frame.t_ns);
+    }
+  }
+
+  /// Now on the run's clock: host CLOCK_MONOTONIC live, the source's clock offline.
+  TimeNs runClockNs() const noexcept { return live() ? monotonicNowNs() : source_now_ns; }
+
+  TimeNs stallAfterNs(std::size_t camera) const noexcept {
+    const auto minimum = static_cast<TimeNs>(config.stall_min_ms * 1e6);
+    return std::max(minimum, static_cast<TimeNs>(config.stall_periods * static_cast<double>(frame_period_ns[camera].load())));
+  }
+
+  /// True when any camera changed between streaming, stalled and lost.
+  bool updateCameraHealth(TimeNs now) {
+    bool changed = false;
+    std::lock_guard lock(lost_mutex);
+    for (std::size_t c = 0; c < camera_health.size(); ++c) {
+      const TimeNs last = last_frame_ns[c].load();
+      const TimeNs age = std::max<TimeNs>(0, now - (last != 0 ? last : clock_start_ns));
+      const CameraState state = camera_lost[c]       ? CameraState::kLost
+                                : age > stallAfterNs(c) ? CameraState::kStalled
+                                                        : CameraState::kStreaming;
+      if (state != camera_health[c].state) {
+        changed = true;
+        const std::string name = source->camera(static_cast<CameraIndex>(c)).name();
+        if (state == CameraState::kStalled)
+          spdlog::warn("camera {} ({}) stalled: no frame for {:.1f} ms", c, name, 1e-6 * static_cast<double>(age));
+        else if (state == CameraState::kStreaming)
+          spdlog::info("camera {} ({}) streams again", c, name);
+      }
+      camera_health[c] = CameraHealth{state, age};
+    }
+    return changed;
+  }
+
+  /// While a camera is silent no frame set forms; the filter still steps, blind, at the frame
+  /// rate, so the poses go from predicting to lost instead of stopping at the last good one.
+  void coastWhileSilent(TimeNs now) noexcept {
+    const bool silent = std::any_of(camera_health.begin(), camera_health.end(),
+                                    [](const CameraHealth& h) { return h.state != CameraState::kStreaming; });
+    if (!silent) return;
+    TimeNs period = 0;
+    for (std::size_t c = 0; c < camera_health.size(); ++c)
+      if (const TimeNs p = frame_period_ns[c].load(); p > 0 && (period == 0 || p < period)) period = p;
+    if (period == 0) period = static_cast<TimeNs>(config.stall_min_ms * 1e6);
+    // Half a period of slack: frame intervals jitter around the estimate.
+    if (last_step_t_ns != INT64_MIN && now - last_step_t_ns < period / 2) return;
+    const TrackStep& step = tracker->processBlobs(now, no_blobs);
+    last_step = &step;
+    track(now, sequences[0], kNoPairTime, wallOffset(), step);
+  }
+
   void periodic(const TrackStep* step, bool live_status) {
     if (mask_request && mask_request->exchange(false) && spec.kind != "blobs") startMaskLearning();
     const TimeNs now = monotonicNowNs();
+    bool changed = false;
+    if (source) {
+      const TimeNs run_now = runClockNs();
+      changed = updateCameraHealth(run_now);
+      coastWhileSilent(run_now);
+      step = last_step;
+    }
     const TrackingState state = step ? step->filter.state : last_state;
-    bool changed = state != last_state;
+    changed = changed || state != last_state;
     {
       std::lock_guard lock(lost_mutex);
       changed = changed || camera_state_changed;
@@ -290,7 +381,7 @@ struct Daemon::Impl {
     updateFps(now);
     if (changed || now >= next_status_ns) {
       next_status_ns = now + static_cast<TimeNs>(1e9 / config.status_rate_hz);
-      publishStatus(now, state);
+      publishStatus(state);
     }
     if (live_status && now >= next_line_ns) {
       next_line_ns = now + 100'000'000;
@@ -298,16 +389,24 @@ struct Daemon::Impl {
     }
   }
 
-  void publishStatus(TimeNs now, TrackingState state) {
+  /// Stamped on the run's clock, as the poses are, so that a status and a pose compare.
+  void publishStatus(TrackingState state) {
+    const TimeNs now = monotonicNowNs();
     TrackerStatus status;
     status.t_ns = now;
     status.wall_offset_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
                                 std::chrono::system_clock::now().time_since_epoch()).count() - now;
+    if (source && !live() && source_now_ns != 0) {
+      status.t_ns = source_now_ns;
+      status.wall_offset_ns = wallOffset();
+    }
     status.source = config.source;
     status.uptime_s = 1e-9 * static_cast<double>(now - started_ns);
     if (source)
       for (CameraIndex c = 0; c < source->cameraCount(); ++c)
         status.cameras.push_back(source->camera(c).stats());
+    status.camera_health = camera_health;
+    status.filter = tracker->filter().counters();
     status.pairs_made = pairing.sets;
     status.pairs_unpaired = frames_unpaired;
     status.desync = pairing.desync;
@@ -396,6 +495,7 @@ struct Daemon::Impl {
           end = status == GrabStatus::kEndOfData || status == GrabStatus::kDeviceLost;
           continue;
         }
+        noteFrame(c, *frame);
         completed = pairer.push(frame, set) || completed;
       }
       notePairing(pairer.status());
@@ -429,6 +529,7 @@ struct Daemon::Impl {
         continue;
       }
       if (status == GrabStatus::kFrame) {
+        noteFrame(camera, *frame);
         if (pairer.push(frame, set))
           if (std::optional<FrameSet> displaced = queue.push(set)) pool.release(*displaced);
         continue;
@@ -447,6 +548,12 @@ struct Daemon::Impl {
   bool allCamerasLost() {
     std::lock_guard lock(lost_mutex);
     return std::all_of(camera_lost.begin(), camera_lost.end(), [](bool lost) { return lost; });
+  }
+
+  /// How long the tracking thread waits for a set before it looks at the cameras' health: a
+  /// third of the shortest stall, so a stall is reported well within its own length.
+  TimeNs healthCheckNs() const {
+    return std::min<TimeNs>(100'000'000, static_cast<TimeNs>(config.stall_min_ms * 1e6 / 3));
   }
 
   DaemonExit runLive(const std::atomic<bool>& stop, bool live_status) {
@@ -468,7 +575,7 @@ struct Daemon::Impl {
       });
     DaemonExit exit = DaemonExit::kStopped;
     while (!stop.load() && !timeUp(monotonicNowNs())) {
-      if (std::optional<FrameSet> set = queue.pop(100'000'000)) {
+      if (std::optional<FrameSet> set = queue.pop(healthCheckNs())) {
         trackSet(*set);
         pool.release(*set);
       }
@@ -505,6 +612,7 @@ struct Daemon::Impl {
         const TrackStep& step = tracker->processBlobs(blobs_message.t_ns, replay_blobs);
         const TimeNs wall_offset = blobs_message.utime * 1000 - blobs_message.t_ns;
         track(blobs_message.t_ns, blobs_message.sequence, monotonicNowNs(), wall_offset, step);
+        ++sets_tracked;
         last_step = &step;
         notifier.frameFlowed(monotonicNowNs());
         periodic(&step, live_status);
@@ -516,7 +624,8 @@ struct Daemon::Impl {
   }
 };
 
-Daemon::Daemon(DaemonConfig config) : impl_(std::make_unique<Impl>(std::move(config))) {}
+Daemon::Daemon(DaemonConfig config, const SourceDecorator& decorate)
+    : impl_(std::make_unique<Impl>(std::move(config), decorate)) {}
 Daemon::~Daemon() = default;
 
 void Daemon::watchMaskRequests(std::atomic<bool>& flag) { impl_->mask_request = &flag; }
@@ -561,7 +670,7 @@ DaemonExit Daemon::run(const std::atomic<bool>& stop, bool live_status) {
     exit = d.runLive(stop, live_status);
   else
     exit = d.runOffline(stop, live_status);
-  d.publishStatus(monotonicNowNs(), d.last_state);
+  d.publishStatus(d.last_state);
   d.notifier.stopping();
   if (d.source) d.source->stop();
   d.publisher->flush();

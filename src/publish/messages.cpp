@@ -162,6 +162,10 @@ bool toGrabEvent(const TrackStep& step, const FrameMetadata& frame, const GloveM
   return true;
 }
 
+static_assert(static_cast<int>(CameraState::kStreaming) == status_t::CAMERA_STREAMING &&
+              static_cast<int>(CameraState::kStalled) == status_t::CAMERA_STALLED &&
+              static_cast<int>(CameraState::kLost) == status_t::CAMERA_LOST);
+
 void toStatus(const TrackerStatus& status, status_t& out) {
   out.utime = toUtime(status.t_ns, status.wall_offset_ns);
   out.source = status.source;
@@ -172,7 +176,12 @@ void toStatus(const TrackerStatus& status, status_t& out) {
   out.frames_dropped.resize(cameras);
   out.incomplete.resize(cameras);
   out.missing_packets.resize(cameras);
+  out.camera_state.resize(cameras);
+  out.last_frame_age_ms.resize(cameras);
   for (size_t i = 0; i < cameras; ++i) {
+    const CameraHealth health = i < status.camera_health.size() ? status.camera_health[i] : CameraHealth{};
+    out.camera_state[i] = static_cast<std::int8_t>(health.state);
+    out.last_frame_age_ms[i] = 1e-6 * static_cast<double>(health.last_frame_age_ns);
     const CameraStats& camera = status.cameras[i];
     out.frames_received[i] = camera.frames;
     out.frames_dropped[i] = camera.dropped;
@@ -193,6 +202,9 @@ void toStatus(const TrackerStatus& status, status_t& out) {
     out.link_length_residual_mm[i] = finiteOrZero(status.link_length_residual_mm[i]);
   }
   out.calibration_ok = status.calibration_ok;
+  out.filter_resets_rejections = status.filter.resets_rejections;
+  out.filter_resets_timeout = status.filter.resets_timeout;
+  out.filter_resets_numerical = status.filter.resets_numerical;
 }
 
 void toBlobs(const FrameMetadata& frame, std::span<const std::vector<Blob>> blobs_per_camera,

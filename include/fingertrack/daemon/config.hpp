@@ -49,6 +49,10 @@ struct DaemonConfig {
   int queue_capacity = 4;
   /// Capture threads give up waiting for a frame after this long and check for shutdown.
   double grab_timeout_ms = 100.0;
+  /// A camera is stalled when no frame came for max(stall_periods frame periods, stall_min_ms);
+  /// the status naming it goes out at once, and the filter coasts on prediction until it is back.
+  double stall_periods = 3.0;
+  double stall_min_ms = 30.0;
 
   /// Learn static reflections for this long at start while no glove is seen; 0 = off.
   double mask_learn_s = 0.0;

@@ -7,6 +7,7 @@
 // the source's own clock and a synchronous publisher: a run is deterministic.
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -48,11 +49,15 @@ struct DaemonStats {
   std::int64_t pool_exhausted = 0;
 };
 
+/// Receives the opened source and returns the one the daemon reads: a test's fault injector
+/// wraps the real source with it.
+using SourceDecorator = std::function<std::unique_ptr<FrameSource>(std::unique_ptr<FrameSource>)>;
+
 class Daemon {
  public:
   /// Loads calibration and glove, opens the source, the LCM URL(s) and the record log. Throws
   /// InputError for anything bad, before any of it is used.
-  explicit Daemon(DaemonConfig config);
+  explicit Daemon(DaemonConfig config, const SourceDecorator& decorate = {});
   ~Daemon();
   Daemon(const Daemon&) = delete;
   Daemon& operator=(const Daemon&) = delete;

@@ -66,6 +66,16 @@ void toPredictedPose(const TrackStep& step, const FrameMetadata& frame, const Gl
 bool toGrabEvent(const TrackStep& step, const FrameMetadata& frame, const GloveModel& glove,
                  grab_event_t& out) noexcept;
 
+/// status_t.camera_state.
+enum class CameraState : std::int8_t { kStreaming = 0, kStalled = 1, kLost = 2 };
+
+/// Whether a camera delivers, as the daemon sees it.
+struct CameraHealth {
+  CameraState state = CameraState::kStreaming;
+  /// Run's clock: the status time minus the camera's last frame (or the run's start).
+  TimeNs last_frame_age_ns = 0;
+};
+
 /// Everything FINGERTRACK_STATUS reports, gathered by the daemon.
 struct TrackerStatus {
   /// When the status was assembled, on the run's clock, and the source's wall offset.
@@ -74,6 +84,8 @@ struct TrackerStatus {
   std::string source;
   double uptime_s = 0.0;
   std::vector<CameraStats> cameras;
+  /// Parallel to cameras; missing entries are reported as streaming with age 0.
+  std::vector<CameraHealth> camera_health;
   std::int64_t pairs_made = 0;
   std::int64_t pairs_unpaired = 0;
   bool desync = false;
@@ -86,6 +98,7 @@ struct TrackerStatus {
   std::int64_t messages_dropped = 0;
   std::array<double, 3> link_length_residual_mm{0.0, 0.0, 0.0};
   bool calibration_ok = true;
+  FilterCounters filter;
 };
 
 void toStatus(const TrackerStatus& status, status_t& out);

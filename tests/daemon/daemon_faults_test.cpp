@@ -1,0 +1,209 @@
+// Camera faults through the real daemon (issue 8, "Faults"): a replay of the simulated chess
+// scene whose camera 1 goes silent for a stretch of frames. The source is the real ReplaySource;
+// a SourceDecorator swallows camera 1's frames in the window, the way a stalled camera or cable
+// looks to the capture code (grabs time out). Everything is asserted on the times the messages
+// carry (the daemon's clock offline is the replay's), so the test does not depend on how fast
+// this machine runs it.
+#include <lcm/eventlog.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <optional>
+
+#include <gtest/gtest.h>
+
+#include "../support/temp_dir.hpp"
+#include "fingertrack/daemon/daemon.hpp"
+#include "fingertrack/publish/messages.hpp"
+#include "fingertrack/sim/replay_writer.hpp"
+#include "fingertrack/sim/simulator.hpp"
+
+namespace fingertrack {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// Camera `stalled`'s frames with sequence in [from, to) never arrive: its grabs time out.
+class StallingStream final : public CameraStream {
+ public:
+  StallingStream(CameraStream& inner, std::int64_t from, std::int64_t to) : inner_(inner), from_(from), to_(to) {}
+  GrabStatus grab(CameraFrame& frame, TimeNs timeout_ns) noexcept override {
+    const GrabStatus status = inner_.grab(frame, timeout_ns);
+    if (status != GrabStatus::kFrame || frame.sequence < from_ || frame.sequence >= to_) return status;
+    ++swallowed_;
+    return GrabStatus::kTimeout;
+  }
+  CameraStats stats() const noexcept override {
+    CameraStats stats = inner_.stats();
+    stats.frames -= swallowed_;
+    return stats;
+  }
+  std::string name() const override { return inner_.name(); }
+
+ private:
+  CameraStream& inner_;
+  std::int64_t from_, to_;
+  std::int64_t swallowed_ = 0;
+};
+
+class StallingSource final : public FrameSource {
+ public:
+  StallingSource(std::unique_ptr<FrameSource> inner, CameraIndex stalled, std::int64_t from, std::int64_t to)
+      : inner_(std::move(inner)), stalled_(stalled), stream_(inner_->camera(stalled), from, to) {}
+  int cameraCount() const override { return inner_->cameraCount(); }
+  CameraStream& camera(CameraIndex index) override { return index == stalled_ ? stream_ : inner_->camera(index); }
+  bool live() const override { return inner_->live(); }
+  TimeNs wallOffsetNs() const override { return inner_->wallOffsetNs(); }
+  void start() override { inner_->start(); }
+  void stop() noexcept override { inner_->stop(); }
+
+ private:
+  std::unique_ptr<FrameSource> inner_;
+  CameraIndex stalled_;
+  StallingStream stream_;
+};
+
+template <class Message>
+std::vector<Message> readMessages(const fs::path& log_path, const std::string& channel) {
+  std::vector<Message> messages;
+  lcm_eventlog_t* log = lcm_eventlog_create(log_path.c_str(), "r");
+  if (log == nullptr) ADD_FAILURE() << "cannot read " << log_path;
+  while (log != nullptr) {
+    lcm_eventlog_event_t* event = lcm_eventlog_read_next_event(log);
+    if (event == nullptr) break;
+    if (std::string(event->channel, static_cast<std::size_t>(event->channellen)) == channel) {
+      Message message;
+      if (message.decode(event->data, 0, static_cast<int>(event->datalen)) < 0) ADD_FAILURE() << "undecodable " << channel;
+      messages.push_back(std::move(message));
+    }
+    lcm_eventlog_free_event(event);
+  }
+  if (log) lcm_eventlog_destroy(log);
+  return messages;
+}
+
+bool allFinite(const pose_t& p) {
+  bool finite = std::isfinite(p.alpha) && std::isfinite(p.beta) && std::isfinite(p.grab_strength);
+  auto check = [&](const auto& values) {
+    for (double v : values) finite = finite && std::isfinite(v);
+  };
+  check(p.tip_position), check(p.tip_orientation), check(p.base_position), check(p.base_orientation);
+  check(p.velocity), check(p.angular_velocity);
+  for (int i = 0; i < 4; ++i) check(p.markers[i]);
+  for (int i = 0; i < 3; ++i) check(p.tip_position_covariance[i]), check(p.orientation_covariance[i]);
+  return finite;
+}
+
+constexpr int kFrames = 110;
+constexpr std::int64_t kStallFrom = 30;  // camera 1's last frame before the stall is 29
+constexpr std::int64_t kStallTo = 75;    // its first frame after it (0.4 s later at 120 fps)
+
+TEST(DaemonFaults, OneCameraStallsIsNamedPosesCoastToLostAndTrackingResumes) {
+  const fs::path dir = test::freshDir("ft_daemon_stall");
+  sim::ScenarioSpec spec = sim::scenarioByName("chess");
+  spec.frames = kFrames;
+  sim::Simulator simulator(sim::makeRig(), GloveModel{}, spec);
+  sim::writeReplay((dir / "replay").string(), simulator, 0, spec.frames);
+
+  DaemonConfig config;
+  config.source = "replay:" + (dir / "replay").string();
+  const fs::path out = dir / "out.lcmlog";
+  config.lcm_url = "file://" + out.string() + "?mode=w";
+  {
+    Daemon daemon(config, [](std::unique_ptr<FrameSource> inner) -> std::unique_ptr<FrameSource> {
+      return std::make_unique<StallingSource>(std::move(inner), 1, kStallFrom, kStallTo);
+    });
+    const std::atomic<bool> stop{false};
+    ASSERT_EQ(daemon.run(stop, false), DaemonExit::kStopped);
+  }
+  const auto poses = readMessages<pose_t>(out, kPoseChannel);
+  const auto predicted = readMessages<pose_t>(out, kPredictedPoseChannel);
+  const auto statuses = readMessages<status_t>(out, kStatusChannel);
+  ASSERT_FALSE(poses.empty());
+  ASSERT_FALSE(statuses.empty());
+
+  // Filter health: nothing non-finite, in any pose, after the fault or before.
+  for (std::size_t i = 0; i < poses.size(); ++i) EXPECT_TRUE(allFinite(poses[i])) << "pose " << i;
+  for (std::size_t i = 0; i < predicted.size(); ++i) EXPECT_TRUE(allFinite(predicted[i])) << "predicted " << i;
+
+  const std::int64_t last_frame_us = simulator.frameTime(kStallFrom - 1) / 1000;
+  const std::int64_t back_us = simulator.frameTime(kStallTo) / 1000;
+
+  // The stall is named, by a status sent for it, within 100 ms of camera 1's last frame.
+  std::optional<std::size_t> stalled;
+  for (std::size_t i = 0; i < statuses.size() && !stalled; ++i) {
+    ASSERT_EQ(statuses[i].camera_count, 2);
+    if (statuses[i].camera_state[1] == status_t::CAMERA_STALLED) stalled = i;
+  }
+  ASSERT_TRUE(stalled) << "no status names camera 1 stalled";
+  const status_t& notice = statuses[*stalled];
+  const double notice_ms = 1e-3 * static_cast<double>(notice.utime - last_frame_us);
+  std::printf("stall notice %.2f ms after camera 1's last frame (age reported %.2f ms)\n", notice_ms,
+              notice.last_frame_age_ms[1]);
+  EXPECT_GT(notice.utime, last_frame_us);
+  EXPECT_LE(notice_ms, 100.0);
+  // Not before the configured threshold, and the age it reports is the one the times say.
+  EXPECT_GT(notice.last_frame_age_ms[1], config.stall_min_ms);
+  EXPECT_NEAR(notice.last_frame_age_ms[1], notice_ms, 0.01);
+  EXPECT_EQ(notice.camera_state[0], status_t::CAMERA_STREAMING);
+  EXPECT_LT(notice.utime, back_us);
+  // ... and when the frames return, a status says so before the run ends.
+  bool streams_again = false;
+  for (std::size_t i = *stalled + 1; i < statuses.size(); ++i)
+    streams_again = streams_again || (statuses[i].camera_state[1] == status_t::CAMERA_STREAMING &&
+                                      statuses[i].utime >= back_us && statuses[i].utime < back_us + 100'000);
+  EXPECT_TRUE(streams_again);
+
+  // Tracking before the stall; during it predicting, then lost, never tracking.
+  bool tracking_before = false, predicting = false, lost_after_predicting = false;
+  int poses_in_stall = 0;
+  std::optional<std::size_t> first_back;
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    const pose_t& p = poses[i];
+    if (p.utime <= last_frame_us) {
+      tracking_before = tracking_before || p.tracking_state == pose_t::TRACKING;
+      continue;
+    }
+    if (p.utime < back_us) {
+      ++poses_in_stall;
+      EXPECT_NE(p.tracking_state, pose_t::TRACKING) << "pose at " << p.utime << " tracks without camera 1";
+      predicting = predicting || p.tracking_state == pose_t::PREDICTING;
+      lost_after_predicting = lost_after_predicting || (predicting && p.tracking_state == pose_t::LOST);
+      continue;
+    }
+    if (!first_back) first_back = i;
+  }
+  EXPECT_TRUE(tracking_before);
+  EXPECT_TRUE(predicting);
+  EXPECT_TRUE(lost_after_predicting);
+  // The filter keeps stepping at the frame rate: a pose per camera 0 frame once the stall is
+  // noticed (the frames before the notice, within the threshold, wait for their partner).
+  int frames_from_notice = 0;
+  for (std::int64_t k = kStallFrom; k < kStallTo; ++k)
+    frames_from_notice += simulator.frameTime(static_cast<int>(k)) / 1000 >= notice.utime ? 1 : 0;
+  EXPECT_EQ(poses_in_stall, frames_from_notice);
+
+  // Tracking again within 3 frames of the first complete pair.
+  ASSERT_TRUE(first_back);
+  EXPECT_EQ(poses[*first_back].utime, back_us);
+  std::optional<int> resumed_after;
+  for (int k = 0; k < 3 && *first_back + static_cast<std::size_t>(k) < poses.size() && !resumed_after; ++k)
+    if (poses[*first_back + static_cast<std::size_t>(k)].tracking_state == pose_t::TRACKING) resumed_after = k + 1;
+  ASSERT_TRUE(resumed_after) << "not tracking within 3 frames of camera 1's return";
+  std::printf("tracking again at frame %d of the first complete pairs\n", *resumed_after);
+
+  // The final status accounts for the fault: camera 1 missed the window, the filter was reset by
+  // the silence, and both cameras stream.
+  const status_t& last = statuses.back();
+  EXPECT_EQ(last.frames_received[0], kFrames);
+  EXPECT_EQ(last.frames_received[1], kFrames - (kStallTo - kStallFrom));
+  EXPECT_EQ(last.camera_state[0], status_t::CAMERA_STREAMING);
+  EXPECT_EQ(last.camera_state[1], status_t::CAMERA_STREAMING);
+  EXPECT_GE(last.filter_resets_timeout, 1);
+  EXPECT_EQ(last.filter_resets_numerical, 0);
+}
+
+}  // namespace
+}  // namespace fingertrack
