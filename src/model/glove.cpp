@@ -1,6 +1,10 @@
 #include "fingertrack/model/glove.hpp"
 
+#include <array>
+#include <charconv>
 #include <cmath>
+#include <fstream>
+#include <system_error>
 
 #include "fingertrack/core/input_error.hpp"
 #include "fingertrack/core/yaml_file.hpp"
@@ -118,18 +122,32 @@ GloveModel loadGlove(const std::string& path) {
   return glove;
 }
 
+// Written by hand rather than through cv::FileStorage, whose matrices (!!opencv-matrix) a user
+// editing the file would not recognise: the layout and keys of config/glove.yaml, every number
+// in its shortest form that reads back to the same double.
 void saveGlove(const std::string& path, const GloveModel& glove) {
   throwIfInvalid(path, glove.validate());
-  YamlWriter out(path);
-  out.comment("fingertrack glove model: see config/glove.yaml for the meaning of each key.");
-  out.integer("glove_id", glove.glove_id);
-  out.text("handedness", glove.handedness == Handedness::kLeft ? "left" : "right");
-  Eigen::MatrixXd links(1, 3);
-  for (int i = 0; i < 3; ++i) links(0, i) = glove.link_lengths[static_cast<size_t>(i)] * kMmPerM;
-  out.matrix("link_lengths_mm", links);
-  out.number("ball_diameter_mm", glove.ball_diameter * kMmPerM);
-  out.matrix("tip_offset_mm", (glove.tip_offset * kMmPerM).transpose());
+  const auto number = [](double value) {
+    std::array<char, 32> text{};
+    const auto [end, error] = std::to_chars(text.data(), text.data() + text.size(), value);
+    return error == std::errc{} ? std::string(text.data(), end) : formatValue(value);
+  };
+  const auto mmTriple = [&](const auto& metres) {
+    return "[" + number(metres[0] * kMmPerM) + ", " + number(metres[1] * kMmPerM) + ", " +
+           number(metres[2] * kMmPerM) + "]";
+  };
+  std::ofstream out(path);
+  out << "%YAML:1.0\n---\n"
+      << "# fingertrack glove model (config/glove.yaml explains every key). Lengths in millimetres.\n"
+      << "glove_id: " << glove.glove_id << "\n"
+      << "handedness: " << (glove.handedness == Handedness::kLeft ? "left" : "right") << "\n"
+      << "# |p1 - p0|, |p2 - p1|, |p3 - p2|\n"
+      << "link_lengths_mm: " << mmTriple(glove.link_lengths) << "\n"
+      << "ball_diameter_mm: " << number(glove.ball_diameter * kMmPerM) << "\n"
+      << "# fingertip hot spot relative to p3 in the distal frame\n"
+      << "tip_offset_mm: " << mmTriple(glove.tip_offset) << "\n";
   out.close();
+  if (!out) throw InputError(path, "glove", "", "could not be written");
 }
 
 }  // namespace fingertrack

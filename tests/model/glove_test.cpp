@@ -3,6 +3,8 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -80,6 +82,41 @@ TEST(Glove, SaveThenLoadRoundTrips) {
   const GloveModel back = loadGlove(path);
   EXPECT_DOUBLE_EQ(back.link_lengths[1], 0.0275);
   EXPECT_EQ(back.handedness, Handedness::kLeft);
+}
+
+/// The keys of a glove file in order of appearance (comments and the YAML header skipped).
+std::vector<std::string> keysOf(const std::string& path) {
+  std::ifstream in(path);
+  std::vector<std::string> keys;
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty() && line[0] != '#' && line[0] != '%' && line[0] != '-' && line.find(':') != std::string::npos)
+      keys.push_back(line.substr(0, line.find(':')));
+  return keys;
+}
+
+// A fitted glove (fingertrack-calibrate --fit-glove) has lengths like 46.99766 mm: the file must
+// give back the same doubles, in config/glove.yaml's keys and plain sequences a user can edit.
+TEST(Glove, SavedFittedGloveReadsBackIdenticallyWithTheShippedKeys) {
+  GloveModel glove;
+  glove.glove_id = 3;
+  glove.handedness = Handedness::kLeft;
+  glove.link_lengths = {0.046997663175847840, 0.028498906175915128, 0.021494826069880538};
+  glove.ball_diameter = 0.0095;
+  glove.tip_offset = Vec3(0.0049742172099834780, 0.0084753102527162500, -0.0010378896535241482);
+  const auto path = (std::filesystem::temp_directory_path() / "ft_glove_fitted.yaml").string();
+  saveGlove(path, glove);
+  const GloveModel back = loadGlove(path);
+  EXPECT_EQ(back.glove_id, 3);
+  EXPECT_EQ(back.handedness, Handedness::kLeft);
+  for (size_t i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(back.link_lengths[i], glove.link_lengths[i]) << i;
+  EXPECT_DOUBLE_EQ(back.ball_diameter, glove.ball_diameter);
+  for (int i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(back.tip_offset[i], glove.tip_offset[i]) << i;
+  EXPECT_EQ(keysOf(path), keysOf(std::string(FT_SOURCE_DIR) + "/config/glove.yaml"));
+  std::ifstream in(path);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(text.find("opencv-matrix"), std::string::npos) << text;
+  EXPECT_NE(text.find("link_lengths_mm: [46.99766317584784, "), std::string::npos) << text;
+  std::filesystem::remove(path);
 }
 
 TEST(Glove, BadFilesNameKeyValueAndRule) {

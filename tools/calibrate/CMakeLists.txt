@@ -1,4 +1,4 @@
-add_executable(fingertrack-calibrate main.cpp)
+add_executable(fingertrack-calibrate main.cpp blobs_log.cpp)
 # ft_daemon opens the sources exactly as fingertrackd does; publish writes the blobs: log.
 target_link_libraries(fingertrack-calibrate PRIVATE ft_calibration ft_daemon CLI11::CLI11 ft_warnings)
 install(TARGETS fingertrack-calibrate RUNTIME DESTINATION bin)

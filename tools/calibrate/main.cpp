@@ -1,7 +1,6 @@
 // fingertrack-calibrate: stereo self-calibration from one waved marker (docs/calibration.md).
 // Live from any source the daemon opens, offline from a points file or a blobs: log, or writes
 // a simulated points file to try it; optionally places the table frame and writes a report.
-#include <lcm/eventlog.h>
 #include <poll.h>
 #include <unistd.h>
 
@@ -18,15 +17,16 @@
 
 #include <CLI/CLI.hpp>
 
+#include "blobs_log.hpp"
+#include "fingertrack/calibration/ball_simulation.hpp"
 #include "fingertrack/calibration/capture.hpp"
+#include "fingertrack/calibration/glove_fitting.hpp"
 #include "fingertrack/calibration/report.hpp"
 #include "fingertrack/calibration/self_calibration.hpp"
 #include "fingertrack/calibration/table_frame.hpp"
 #include "fingertrack/calibration/wave_simulation.hpp"
 #include "fingertrack/core/input_error.hpp"
 #include "fingertrack/daemon/daemon.hpp"
-#include "fingertrack/publish/lcm_publisher.hpp"
-#include "fingertrack/publish/messages.hpp"
 #include "fingertrack/sim/sim_rig.hpp"
 
 namespace {
@@ -148,56 +148,17 @@ class ProgressDisplay {
   std::size_t next_estimate_at_ = 0;
 };
 
-/// --record: the kept capture's blobs as the daemon records them (blobs:FILE replays them).
-class BlobsRecorder {
- public:
-  explicit BlobsRecorder(const std::string& path) {
-    const std::filesystem::path parent = std::filesystem::absolute(path).parent_path();
-    if (!std::filesystem::is_directory(parent))
-      throw InputError("command line", "--record", path, "its directory " + parent.string() + " does not exist");
-    LcmPublisherOptions options;
-    options.url = "file://" + path + "?mode=w";
-    options.threaded = false;
-    publisher_ = std::make_unique<LcmPublisher>(options);
-  }
-  void record(const WaveCapture& capture, TimeNs t_ns, TimeNs wall_offset_ns, std::span<const std::int64_t> sequences) {
-    toBlobs(FrameMetadata{t_ns, wall_offset_ns, sequences[0]}, capture.lastBlobs(), sequences, message_);
-    publisher_->publish(kBlobsChannel, message_);
-  }
-  ~BlobsRecorder() { publisher_->flush(); }
-
- private:
-  std::unique_ptr<LcmPublisher> publisher_;
-  blobs_t message_{};
-};
-
 /// --source blobs:FILE: the recorded (already masked) blobs go through the same selection.
 CaptureEnd captureFromBlobsLog(const std::string& path, WaveCapture& capture, ProgressDisplay& progress) {
-  lcm_eventlog_t* log = lcm_eventlog_create(path.c_str(), "r");
-  if (log == nullptr) throw InputError("--source", "source.spec", "blobs:" + path, "cannot be read as an LCM log");
-  blobs_t message{};
-  std::vector<std::vector<Blob>> blobs(2);
   CaptureEnd end = CaptureEnd::kEndOfData;
-  while (true) {
-    if (g_stop) {
-      end = CaptureEnd::kStopped;
-      break;
-    }
-    if (capture.targetReached() || capture.timeUp()) {
-      end = capture.targetReached() ? CaptureEnd::kTarget : CaptureEnd::kTimeUp;
-      break;
-    }
-    lcm_eventlog_event_t* event = lcm_eventlog_read_next_event(log);
-    if (event == nullptr) break;
-    if (std::string_view(event->channel, static_cast<std::size_t>(event->channellen)) == kBlobsChannel &&
-        message.decode(event->data, 0, static_cast<int>(event->datalen)) > 0) {
-      fromBlobs(message, blobs);
-      if (blobs.size() == 2) capture.addBlobs(message.t_ns, blobs);
-      progress.update(capture);
-    }
-    lcm_eventlog_free_event(event);
-  }
-  lcm_eventlog_destroy(log);
+  forEachRecordedFrame(path, "--source", [&](TimeNs t_ns, std::span<const std::vector<Blob>> blobs) {
+    if (blobs.size() == 2) capture.addBlobs(t_ns, blobs);
+    progress.update(capture);
+    if (g_stop) end = CaptureEnd::kStopped;
+    else if (capture.targetReached()) end = CaptureEnd::kTarget;
+    else if (capture.timeUp()) end = CaptureEnd::kTimeUp;
+    return end == CaptureEnd::kEndOfData;
+  });
   return end;
 }
 
@@ -225,9 +186,10 @@ std::unique_ptr<FrameSource> openCaptureSource(const LiveSettings& live) {
 
 /// A capture from a started source, shown live; records its blobs when asked.
 CaptureEnd captureFromSource(FrameSource& source, WaveCapture& capture, ProgressDisplay& progress,
-                             BlobsRecorder* recorder) {
+                             BlobsLogWriter* recorder) {
   return runCapture(source, capture, g_stop, [&](const WaveCapture& c, TimeNs t_ns, std::span<const std::int64_t> sequences) {
-    if (recorder && !c.learningMask()) recorder->record(c, t_ns, source.wallOffsetNs(), sequences);
+    if (recorder && !c.learningMask())
+      recorder->write(FrameMetadata{t_ns, source.wallOffsetNs(), sequences[0]}, c.lastBlobs(), sequences);
     if (enterPressed()) g_stop = true;
     progress.update(c);
   });
@@ -236,6 +198,165 @@ CaptureEnd captureFromSource(FrameSource& source, WaveCapture& capture, Progress
 std::string withSuffix(const std::string& path, const std::string& suffix) {
   const std::filesystem::path p(path);
   return (p.parent_path() / (p.stem().string() + suffix + p.extension().string())).string();
+}
+
+
+/// Glove and wand: the known-distance captures, glove fitting and the comparison.
+struct BallOptions {
+  std::string glove_path = "config/glove.yaml";
+  std::string glove_capture;
+  std::string wand_capture;
+  double wand_length_m = 0.0;
+  std::string fit_glove_out;
+  std::string pivot_capture;
+  std::string compare_path;
+};
+
+double wandLength(const BallOptions& balls) {
+  if (!(balls.wand_length_m > 0.0))
+    throw InputError("command line", "--wand-length-m", std::to_string(balls.wand_length_m),
+                     "must be the wand's ball-to-ball length in metres (> 0)");
+  return balls.wand_length_m;
+}
+
+/// --glove-capture and --wand-capture as the solver takes them.
+std::vector<BallCapture> loadBallCaptures(const BallOptions& balls) {
+  std::vector<BallCapture> captures;
+  if (!balls.glove_capture.empty())
+    captures.push_back({gloveLayout(loadGlove(balls.glove_path)),
+                        readBlobFrames(blobsLogPath(balls.glove_capture, "--glove-capture"), "--glove-capture")});
+  if (!balls.wand_capture.empty()) {
+    const double length_m = wandLength(balls);
+    captures.push_back(
+        {wandLayout(length_m), readBlobFrames(blobsLogPath(balls.wand_capture, "--wand-capture"), "--wand-capture")});
+  }
+  return captures;
+}
+
+/// The calibration file holds only the rig; a comment says where its metric scale came from.
+void noteScaleSource(const std::string& path, const SelfCalibrationResult& result) {
+  std::ofstream out(path, std::ios::app);
+  out << "# scale: " << result.scale_source;
+  if (result.scale_source == "none") out << " (baseline 1, no metric scale: give --baseline-m or a glove or wand capture)";
+  if (result.distance_baseline_m > 0)
+    out << "; the known distances give the baseline " << result.distance_baseline_m << " +- "
+        << result.distance_baseline_sigma_m << " m";
+  out << "\n";
+  if (!out) throw InputError(path, "scale", result.scale_source, "could not be noted in the calibration file");
+}
+
+/// "compared with REF: …" — focal lengths, principal points, rotation, translation direction, baseline.
+std::string comparisonText(const Rig& rig, const std::string& reference_path) {
+  const Rig reference = loadStereoCalibration(reference_path);
+  std::string text = "compared with " + reference_path + ":";
+  char part[160];
+  for (CameraIndex c = 0; c < 2; ++c) {
+    const auto& e = rig.camera(c).model.intrinsics();
+    const auto& r = reference.camera(c).model.intrinsics();
+    std::snprintf(part, sizeof part, " camera %d focal error %.4f %%, principal point %.3f px;", c,
+                  100.0 * std::abs(e.fx_px - r.fx_px) / r.fx_px, Vec2(e.cx_px - r.cx_px, e.cy_px - r.cy_px).norm());
+    text += part;
+  }
+  const Pose3 solved = rig.relativePose(0, 1);
+  const Pose3 truth = reference.relativePose(0, 1);
+  const double cosine = solved.translation().normalized().dot(truth.translation().normalized());
+  std::snprintf(part, sizeof part,
+                " rotation error %.4f deg, translation direction error %.4f deg, baseline error %.4f %%\n",
+                radToDeg(Eigen::AngleAxisd(truth.linear().transpose() * solved.linear()).angle()),
+                radToDeg(std::acos(std::clamp(cosine, -1.0, 1.0))),
+                100.0 * std::abs(solved.translation().norm() - truth.translation().norm()) / truth.translation().norm());
+  return text + part;
+}
+
+/// --fit-glove: the user's glove measured with a calibrated rig, written as a glove file.
+void fitGloveCommand(const BallOptions& balls, const std::string& calibration_path) {
+  if (calibration_path.empty())
+    throw InputError("command line", "--calibration", "", "is required with --fit-glove (a metric calibration file)");
+  if (balls.glove_capture.empty()) throw InputError("command line", "--glove-capture", "", "is required with --fit-glove");
+  if (balls.pivot_capture.empty()) throw InputError("command line", "--pivot-capture", "", "is required with --fit-glove");
+  const Rig rig = loadStereoCalibration(calibration_path);
+  const GloveModel nominal = loadGlove(balls.glove_path);
+  const std::vector<BlobFrame> moving =
+      readBlobFrames(blobsLogPath(balls.glove_capture, "--glove-capture"), "--glove-capture");
+  const std::vector<BlobFrame> pivot =
+      readBlobFrames(blobsLogPath(balls.pivot_capture, "--pivot-capture"), "--pivot-capture");
+  const GloveFit fit = fitGlove(rig, nominal, moving, pivot, {}, balls.glove_capture + " / " + balls.pivot_capture);
+  std::fputs(formatGloveFit(fit).c_str(), stdout);
+  saveGlove(balls.fit_glove_out, fit.glove);
+  std::printf("wrote %s\n", balls.fit_glove_out.c_str());
+}
+
+/// The --simulate-* outputs of one run, all on the same simulated rig.
+struct SimulationOutputs {
+  std::string points, table, glove, wand, pivot, truth;
+  int ball_frames = 500;
+  bool any() const {
+    return !points.empty() || !table.empty() || !glove.empty() || !wand.empty() || !pivot.empty() || !truth.empty();
+  }
+};
+
+void writeBlobsLog(const std::string& path, const std::string& option, const SimulatedBallCapture& simulated) {
+  {
+    BlobsLogWriter writer(path, option);
+    std::int64_t sequence = 0;
+    for (const BlobFrame& frame : simulated.capture.frames) writer.write(frame, sequence++);
+  }
+  std::printf("wrote %zu %s frames to %s\n", simulated.capture.frames.size(), simulated.capture.layout.name.c_str(),
+              path.c_str());
+}
+
+void simulate(const SimulationOutputs& out, const Rig& rig, const WaveOptions& wave, double marker_height_m,
+              const BallOptions& balls) {
+  if (!out.truth.empty()) {
+    saveStereoCalibration(out.truth, rig);
+    std::printf("wrote the simulated rig's calibration to %s (baseline %.4f m)\n", out.truth.c_str(),
+                rig.relativePose(0, 1).translation().norm());
+  }
+  if (!out.points.empty()) {
+    const SimulatedWave simulated = simulateWave(rig, wave);
+    writePointsFile(out.points, simulated.samples);
+    std::printf("wrote %zu samples to %s (image size %dx%d)\n", simulated.samples.size(), out.points.c_str(),
+                rig.camera(0).model.width(), rig.camera(0).model.height());
+  }
+  if (!out.table.empty()) {
+    const std::array<Vec3, 3> spots{Vec3(0, 0, marker_height_m), Vec3(0.2, 0, marker_height_m),
+                                    Vec3(0, 0.2, marker_height_m)};
+    const char* suffixes[3] = {"_origin.csv", "_x.csv", "_y.csv"};
+    for (std::size_t k = 0; k < 3; ++k) {
+      WaveOptions resting = wave;
+      resting.samples = 60;
+      resting.outlier_fraction = 0.0;
+      // The marker lies still: only a millimetre of jitter around its spot.
+      resting.box_min = spots[k] - Vec3::Constant(0.0005);
+      resting.box_max = spots[k] + Vec3::Constant(0.0005);
+      resting.seed = wave.seed + k;
+      writePointsFile(out.table + suffixes[k], simulateWave(rig, resting).samples);
+    }
+    const Vec3 centre = rig.camera(0).T_world_cam.translation();
+    std::printf("wrote %s_origin.csv, _x.csv, _y.csv; truth: camera 0 at (%.4f, %.4f, %.4f) m, baseline %.4f m\n",
+                out.table.c_str(), centre.x(), centre.y(), centre.z(), rig.relativePose(0, 1).translation().norm());
+  }
+  BallCaptureOptions capture;
+  capture.frames = out.ball_frames;
+  capture.noise_px = wave.noise_px;
+  capture.outlier_fraction = wave.outlier_fraction;
+  capture.seed = wave.seed + 100;
+  throwIfInvalid("command line", capture.validate());
+  if (!out.glove.empty())
+    writeBlobsLog(out.glove, "--simulate-glove-blobs", simulateGloveCapture(rig, loadGlove(balls.glove_path), capture));
+  if (!out.wand.empty()) {
+    capture.seed = wave.seed + 200;
+    writeBlobsLog(out.wand, "--simulate-wand-blobs", simulateWandCapture(rig, wandLength(balls), capture));
+  }
+  if (!out.pivot.empty()) {
+    capture.seed = wave.seed + 300;
+    writeBlobsLog(out.pivot, "--simulate-pivot-blobs",
+                  simulatePivotCapture(rig, loadGlove(balls.glove_path), Vec3(0.05, -0.03, 0.0), capture));
+  }
+  if (!out.points.empty() && out.glove.empty() && out.wand.empty() &&
+      rig.camera(1).T_world_cam.isApprox(sim::makeRig().camera(1).T_world_cam))
+    std::printf("the default rig's optical axes meet, so a wave alone leaves its focal lengths undetermined and "
+                "the calibration refuses it: add a glove or wand capture, or --tilt-deg 20\n");
 }
 
 }  // namespace
@@ -298,6 +419,33 @@ int main(int argc, char** argv) {
                  "tilt simulated camera 1 about its x axis (the default rig's optical axes meet, which leaves "
                  "the focal lengths undetermined)")
       ->capture_default_str();
+  BallOptions balls;
+  app.add_option("--glove", balls.glove_path, "glove file: the known link lengths of --glove-capture, the simulated "
+                 "glove, the nominal glove of --fit-glove")
+      ->capture_default_str();
+  app.add_option("--glove-capture", balls.glove_capture,
+                 "blobs:FILE: the gloved hand moving in view (its link lengths fix the focal lengths and the scale)");
+  app.add_option("--wand-capture", balls.wand_capture, "blobs:FILE: a two-ball wand of --wand-length-m waved in view");
+  app.add_option("--wand-length-m", balls.wand_length_m, "distance between the wand's two ball centres, metres");
+  double known_distance_sigma_mm = 1000.0 * options.known_distance_sigma_m;
+  app.add_option("--known-distance-sigma-mm", known_distance_sigma_mm,
+                 "accuracy of the glove's link lengths and the wand's length (one sigma)")
+      ->capture_default_str();
+  app.add_option("--fit-glove", balls.fit_glove_out,
+                 "write the glove file measured from --glove-capture and --pivot-capture with the rig of "
+                 "--calibration (nominal glove: --glove)");
+  app.add_option("--pivot-capture", balls.pivot_capture,
+                 "blobs:FILE: the fingertip held on one table point while the finger tilts, turns and bends");
+  app.add_option("--compare", balls.compare_path,
+                 "print how far the written calibration is from this one (focal lengths, rotation, baseline)");
+  SimulationOutputs simulated;
+  app.add_option("--simulate-glove-blobs", simulated.glove, "write a simulated glove capture (blobs: log) of --glove");
+  app.add_option("--simulate-wand-blobs", simulated.wand, "write a simulated wand capture (blobs: log), --wand-length-m");
+  app.add_option("--simulate-pivot-blobs", simulated.pivot,
+                 "write a simulated pivot capture (blobs: log) of --glove, the tip held on (0.05, -0.03, 0) m");
+  app.add_option("--simulate-truth", simulated.truth, "write the simulated rig's true calibration file");
+  app.add_option("--ball-frames", simulated.ball_frames, "frames of each simulated glove, wand and pivot capture")
+      ->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -309,37 +457,16 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, onSignal);
   std::signal(SIGTERM, onSignal);
   try {
-    if (!simulate_table.empty()) {
-      const Rig rig = tiltedCameraRig(sim::makeRig(), 1, tilt_deg);
-      const std::array<Vec3, 3> spots{Vec3(0, 0, table_options.marker_height_m), Vec3(0.2, 0, table_options.marker_height_m),
-                                      Vec3(0, 0.2, table_options.marker_height_m)};
-      const char* suffixes[3] = {"_origin.csv", "_x.csv", "_y.csv"};
-      for (std::size_t k = 0; k < 3; ++k) {
-        WaveOptions resting = wave;
-        resting.samples = 60;
-        resting.outlier_fraction = 0.0;
-        // The marker lies still: only a millimetre of jitter around its spot.
-        resting.box_min = spots[k] - Vec3::Constant(0.0005);
-        resting.box_max = spots[k] + Vec3::Constant(0.0005);
-        resting.seed = wave.seed + k;
-        writePointsFile(simulate_table + suffixes[k], simulateWave(rig, resting).samples);
-      }
-      const Vec3 centre = rig.camera(0).T_world_cam.translation();
-      std::printf("wrote %s_origin.csv, _x.csv, _y.csv; truth: camera 0 at (%.4f, %.4f, %.4f) m, baseline %.4f m\n",
-                  simulate_table.c_str(), centre.x(), centre.y(), centre.z(),
-                  rig.relativePose(0, 1).translation().norm());
+    options.known_distance_sigma_m = known_distance_sigma_mm / 1000.0;
+    simulated.points = simulate_path;
+    simulated.table = simulate_table;
+    if (simulated.any()) {
+      wave.samples = capture_options.target_samples;
+      simulate(simulated, tiltedCameraRig(sim::makeRig(), 1, tilt_deg), wave, table_options.marker_height_m, balls);
       return 0;
     }
-    if (!simulate_path.empty()) {
-      wave.samples = capture_options.target_samples;
-      const Rig rig = tiltedCameraRig(sim::makeRig(), 1, tilt_deg);
-      const SimulatedWave simulated = simulateWave(rig, wave);
-      writePointsFile(simulate_path, simulated.samples);
-      std::printf("wrote %zu samples to %s (image size %dx%d)\n", simulated.samples.size(), simulate_path.c_str(),
-                  rig.camera(0).model.width(), rig.camera(0).model.height());
-      if (tilt_deg == 0.0)
-        std::printf("the default rig's optical axes meet, so its focal lengths are undetermined and the "
-                    "calibration refuses it; --tilt-deg 20 gives a capture it accepts\n");
+    if (!balls.fit_glove_out.empty()) {
+      fitGloveCommand(balls, calibration_path);
       return 0;
     }
     const int sources = (points_path.empty() ? 0 : 1) + (live.source.empty() ? 0 : 1) + (calibration_path.empty() ? 0 : 1);
@@ -365,10 +492,16 @@ int main(int argc, char** argv) {
     throwIfInvalid("command line", capture_options.validate());
     throwIfInvalid("command line", table_options.validate());
     throwIfInvalid("command line", report_options.validate());
-    if (!table_files.empty() || table_live)
-      if (calibration_path.empty() && options.baseline_m <= 0.0)
-        throw InputError("command line", "--baseline-m", "", "is required for the table frame (it is placed in metres)");
 
+    if (!calibration_path.empty() && (!balls.glove_capture.empty() || !balls.wand_capture.empty()))
+      throw InputError("command line", "--calibration", calibration_path,
+                       "takes no --glove-capture or --wand-capture unless with --fit-glove");
+    // Read before a live capture, so that a wrong file ends the run before the user waves.
+    const std::vector<BallCapture> ball_captures = loadBallCaptures(balls);
+    if (!table_files.empty() || table_live)
+      if (calibration_path.empty() && options.baseline_m <= 0.0 && ball_captures.empty())
+        throw InputError("command line", "--baseline-m", "",
+                         "is required for the table frame (it is placed in metres), or a glove or wand capture");
     Rig rig;
     std::unique_ptr<FrameSource> source;
     std::unique_ptr<WaveCapture> capture;
@@ -393,8 +526,8 @@ int main(int argc, char** argv) {
           end = captureFromBlobsLog(spec.argument, *capture, progress);
         } else {
           source = openCaptureSource(live);
-          std::unique_ptr<BlobsRecorder> recorder;
-          if (!live.record_path.empty()) recorder = std::make_unique<BlobsRecorder>(live.record_path);
+          std::unique_ptr<BlobsLogWriter> recorder;
+          if (!live.record_path.empty()) recorder = std::make_unique<BlobsLogWriter>(live.record_path, "--record");
           capture = std::make_unique<WaveCapture>(0, 0, capture_options);
           std::printf("capturing from %s: keep the marker out of view for a second, then wave it through the "
                       "whole workspace%s\n",
@@ -420,7 +553,7 @@ int main(int argc, char** argv) {
         report.blobs = capture->sampleBlobs();
       }
       try {
-        result = selfCalibrate(samples, options, source_name);
+        result = selfCalibrate(samples, options, source_name, ball_captures);
       } catch (const InputError& error) {
         if (!report_dir.empty()) {
           report.refusal = error.what();
@@ -474,7 +607,9 @@ int main(int argc, char** argv) {
       std::printf("wrote the report to %s\n", report_dir.c_str());
     }
     saveStereoCalibration(out_path, rig);
+    if (result) noteScaleSource(out_path, *result);
     std::printf("wrote %s\n", out_path.c_str());
+    if (!balls.compare_path.empty()) std::fputs(comparisonText(rig, balls.compare_path).c_str(), stdout);
     return 0;
   } catch (const InputError& error) {
     std::fprintf(stderr, "%s\n", error.what());
