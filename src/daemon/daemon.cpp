@@ -107,6 +107,7 @@ struct Daemon::Impl {
   /// period; written by the capture threads (live), read by the tracking thread.
   std::array<std::atomic<TimeNs>, kMaxCameras> last_frame_ns{};
   std::array<std::atomic<TimeNs>, kMaxCameras> frame_period_ns{};
+  std::atomic<std::int64_t> camera0_sequence{0};
   /// Offline the run's clock is the source's: the newest frame time seen, from the first one.
   TimeNs source_now_ns = 0;
   TimeNs clock_start_ns = 0;
@@ -306,6 +307,7 @@ struct Daemon::Impl {
         frame_period_ns[c] = period + (interval - period) / 8;
     }
     last_frame_ns[c] = frame.t_ns;
+    if (camera == 0) camera0_sequence = frame.sequence;
     if (!live()) {
       if (clock_start_ns == 0) clock_start_ns = frame.t_ns;
       source_now_ns = std::max(source_now_ns, frame.t_ns);
@@ -345,10 +347,11 @@ struct Daemon::Impl {
 
   /// While a camera is silent no frame set forms; the filter still steps, blind, at the frame
   /// rate, so the poses go from predicting to lost instead of stopping at the last good one.
+  /// Once lost it stays quiet: a pose per frame set, plus the ones that announce the loss.
   void coastWhileSilent(TimeNs now) noexcept {
     const bool silent = std::any_of(camera_health.begin(), camera_health.end(),
                                     [](const CameraHealth& h) { return h.state != CameraState::kStreaming; });
-    if (!silent) return;
+    if (!silent || !last_step || last_step->filter.state == TrackingState::kLost) return;
     TimeNs period = 0;
     for (std::size_t c = 0; c < camera_health.size(); ++c)
       if (const TimeNs p = frame_period_ns[c].load(); p > 0 && (period == 0 || p < period)) period = p;
@@ -357,7 +360,7 @@ struct Daemon::Impl {
     if (last_step_t_ns != INT64_MIN && now - last_step_t_ns < period / 2) return;
     const TrackStep& step = tracker->processBlobs(now, no_blobs);
     last_step = &step;
-    track(now, sequences[0], kNoPairTime, wallOffset(), step);
+    track(now, camera0_sequence.load(), kNoPairTime, wallOffset(), step);
   }
 
   void periodic(const TrackStep* step, bool live_status) {

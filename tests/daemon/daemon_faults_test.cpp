@@ -156,34 +156,36 @@ TEST(DaemonFaults, OneCameraStallsIsNamedPosesCoastToLostAndTrackingResumes) {
                                       statuses[i].utime >= back_us && statuses[i].utime < back_us + 100'000);
   EXPECT_TRUE(streams_again);
 
-  // Tracking before the stall; during it predicting, then lost, never tracking.
-  bool tracking_before = false, predicting = false, lost_after_predicting = false;
-  int poses_in_stall = 0;
+  // Tracking before the stall. During it the filter steps blind on camera 0's frames from the
+  // notice on: predicting, until one lost pose announces the loss, then nothing until the
+  // frames return.
+  bool tracking_before = false;
+  std::vector<const pose_t*> in_stall;
   std::optional<std::size_t> first_back;
   for (std::size_t i = 0; i < poses.size(); ++i) {
     const pose_t& p = poses[i];
-    if (p.utime <= last_frame_us) {
+    if (p.utime <= last_frame_us)
       tracking_before = tracking_before || p.tracking_state == pose_t::TRACKING;
-      continue;
-    }
-    if (p.utime < back_us) {
-      ++poses_in_stall;
-      EXPECT_NE(p.tracking_state, pose_t::TRACKING) << "pose at " << p.utime << " tracks without camera 1";
-      predicting = predicting || p.tracking_state == pose_t::PREDICTING;
-      lost_after_predicting = lost_after_predicting || (predicting && p.tracking_state == pose_t::LOST);
-      continue;
-    }
-    if (!first_back) first_back = i;
+    else if (p.utime < back_us)
+      in_stall.push_back(&p);
+    else if (!first_back)
+      first_back = i;
   }
   EXPECT_TRUE(tracking_before);
-  EXPECT_TRUE(predicting);
-  EXPECT_TRUE(lost_after_predicting);
-  // The filter keeps stepping at the frame rate: a pose per camera 0 frame once the stall is
-  // noticed (the frames before the notice, within the threshold, wait for their partner).
-  int frames_from_notice = 0;
-  for (std::int64_t k = kStallFrom; k < kStallTo; ++k)
-    frames_from_notice += simulator.frameTime(static_cast<int>(k)) / 1000 >= notice.utime ? 1 : 0;
-  EXPECT_EQ(poses_in_stall, frames_from_notice);
+  ASSERT_GE(in_stall.size(), 2u);
+  std::int64_t frame = 0;
+  while (simulator.frameTime(static_cast<int>(frame)) / 1000 < notice.utime) ++frame;
+  for (std::size_t i = 0; i < in_stall.size(); ++i, ++frame) {
+    SCOPED_TRACE("pose " + std::to_string(i) + " of the stall");
+    EXPECT_EQ(in_stall[i]->utime, simulator.frameTime(static_cast<int>(frame)) / 1000);
+    EXPECT_EQ(in_stall[i]->sequence, frame) << "camera 0's frame";
+    EXPECT_EQ(in_stall[i]->tracking_state, i + 1 < in_stall.size() ? pose_t::PREDICTING : pose_t::LOST);
+  }
+  // Lost once lost_after_s (0.1 s) passed without a measurement, at the next frame.
+  const double lost_ms = 1e-3 * static_cast<double>(in_stall.back()->utime - last_frame_us);
+  std::printf("lost %.2f ms after camera 1's last frame\n", lost_ms);
+  EXPECT_GT(lost_ms, 100.0);
+  EXPECT_LE(lost_ms, 100.0 + 1e3 / spec.fps + 0.01);
 
   // Tracking again within 3 frames of the first complete pair.
   ASSERT_TRUE(first_back);
