@@ -8,5 +8,7 @@ if(FT_BUILD_TESTS)
     COMMAND ${CMAKE_COMMAND}
       -DTOOL=$<TARGET_FILE:fingertrack-calibrate>
       -DOUT=${CMAKE_CURRENT_BINARY_DIR}/calibrate_smoke
+      -DDAEMON=$<TARGET_FILE:fingertrackd>
+      -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
       -P ${CMAKE_CURRENT_SOURCE_DIR}/calibrate_smoke.cmake)
 endif()

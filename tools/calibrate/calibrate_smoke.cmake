@@ -1,5 +1,6 @@
 # ctest calibrate_smoke: simulated wave → fingertrack-calibrate, and its bad-input exits.
-#   cmake -DTOOL=path/to/fingertrack-calibrate -DOUT=dir -P calibrate_smoke.cmake
+#   cmake -DTOOL=path/to/fingertrack-calibrate -DOUT=dir -DDAEMON=path/to/fingertrackd
+#         -DSOURCE_DIR=repository -P calibrate_smoke.cmake
 file(REMOVE_RECURSE "${OUT}")
 file(MAKE_DIRECTORY "${OUT}")
 
@@ -103,3 +104,125 @@ run(2 --points "${OUT}/tilted.csv" --image-size 1280x1024)
 expect_one_line_error("^command line: --out: is required")
 run(2 --points "${OUT}/tilted.csv" --image-size 1280x1024 --out "${OUT}/x.yaml" --baseline-m abc)
 expect_one_line_error("^fingertrack-calibrate: .*baseline-m")
+
+# --- Known distances: the glove and a wand (issue 5) ---------------------------------------------
+# A number printed by the tool as "LABEL VALUE" must be at most `limit`.
+function(expect_at_most label limit)
+  string(REGEX MATCH "${label} ([0-9.]+)" found "${output}")
+  if(NOT found OR CMAKE_MATCH_1 GREATER limit)
+    message(FATAL_ERROR "expected '${label}' at most ${limit}, got '${found}':\n${output}")
+  endif()
+  message(STATUS "${label} ${CMAKE_MATCH_1} (at most ${limit})")
+endfunction()
+# Each number of the YAML sequence `key: [a, b, c]` in `path` within [low_k, high_k] (CMake
+# compares real numbers with LESS / GREATER; its math() is integer-only, so the bounds are given).
+function(expect_sequence_within path key lows highs)
+  file(READ "${path}" yaml)
+  string(REGEX MATCH "${key}: \\[ *([-0-9.e+]+), *([-0-9.e+]+), *([-0-9.e+]+) *\\]" found "${yaml}")
+  if(NOT found)
+    message(FATAL_ERROR "${path} lacks ${key}: [a, b, c]:\n${yaml}")
+  endif()
+  set(values "${CMAKE_MATCH_1};${CMAKE_MATCH_2};${CMAKE_MATCH_3}")
+  foreach(k RANGE 0 2)
+    list(GET values ${k} value)
+    list(GET lows ${k} low)
+    list(GET highs ${k} high)
+    if(value LESS low OR value GREATER high)
+      message(FATAL_ERROR "${path}: ${key}[${k}] = ${value}, expected within [${low}, ${high}]")
+    endif()
+  endforeach()
+  message(STATUS "${key}: ${values} (within ${lows} .. ${highs})")
+endfunction()
+
+# The default rig (converging: the wave alone is refused above) with a simulated 30 s wave (10 %
+# outliers) and a 10 s glove capture, then a wand capture instead: the glove's link lengths, and
+# the wand's length, fix the focal lengths and the scale (no --baseline-m). The goals of issue 5.
+set(GLOVE "${SOURCE_DIR}/config/glove.yaml")
+run(0 --simulate-points "${OUT}/known.csv" --samples 3000 --seed 5 --outlier-fraction 0.1 --glove "${GLOVE}"
+    --simulate-glove-blobs "${OUT}/glove.lcmlog" --simulate-wand-blobs "${OUT}/wand.lcmlog" --wand-length-m 0.3
+    --ball-frames 1000 --simulate-truth "${OUT}/truth.yaml")
+expect_files("${OUT}/glove.lcmlog" "${OUT}/wand.lcmlog" "${OUT}/truth.yaml")
+foreach(known IN ITEMS glove wand)
+  if(known STREQUAL "glove")
+    set(capture --glove "${GLOVE}" --glove-capture "blobs:${OUT}/glove.lcmlog")
+  else()
+    set(capture --wand-capture "blobs:${OUT}/wand.lcmlog" --wand-length-m 0.3)
+  endif()
+  run(0 --points "${OUT}/known.csv" --image-size 1280x1024 ${capture} --out "${OUT}/${known}.yaml"
+      --compare "${OUT}/truth.yaml" --report "${OUT}/${known}_report")
+  if(NOT output MATCHES "\\(scale: ${known}\\)" OR NOT output MATCHES "${known}: 1000 frames, [0-9]+ used")
+    message(FATAL_ERROR "the ${known} capture did not scale the calibration:\n${output}")
+  endif()
+  expect_yaml("${OUT}/${known}.yaml")
+  file(READ "${OUT}/${known}.yaml" yaml)
+  if(NOT yaml MATCHES "# scale: ${known}; the known distances give the baseline 1\\.21")
+    message(FATAL_ERROR "${known}.yaml does not say its scale came from the ${known}:\n${yaml}")
+  endif()
+  file(READ "${OUT}/${known}_report/report.txt" report)
+  if(NOT report MATCHES "scale: ${known}")
+    message(FATAL_ERROR "the ${known} report does not name the scale source:\n${report}")
+  endif()
+  expect_at_most("camera 0 focal error" 0.5)
+  expect_at_most("camera 1 focal error" 0.5)
+  expect_at_most("rotation error" 0.05)
+  expect_at_most("translation direction error" 0.1)
+  expect_at_most("baseline error" 0.2)
+endforeach()
+# The tape wins over the known distances when both are given.
+run(0 --points "${OUT}/known.csv" --image-size 1280x1024 --wand-capture "blobs:${OUT}/wand.lcmlog" --wand-length-m 0.3
+    --baseline-m 1.2175 --out "${OUT}/tape.yaml")
+if(NOT output MATCHES "\\(scale: tape\\)" OR NOT output MATCHES "baseline from the known distances 1\\.21")
+  message(FATAL_ERROR "tape and wand scale not both reported:\n${output}")
+endif()
+
+# Glove fitting: a user's glove 1-3 mm off the shipped one (links 47.0, 28.5, 21.5 mm, hot spot
+# (5.0, 8.5, 1.0) mm), moving and held on a table point, measured with the wand-scaled calibration
+# and the shipped glove as the nominal one: links within 0.1 mm, hot spot within 0.3 mm (each
+# coordinate within 0.17 mm).
+file(WRITE "${OUT}/users_glove.yaml" "%YAML:1.0\n---\nglove_id: 0\nhandedness: right\nlink_lengths_mm: [47.0, 28.5, 21.5]\n"
+     "ball_diameter_mm: 9.0\ntip_offset_mm: [5.0, 8.5, 1.0]\n")
+run(0 --glove "${OUT}/users_glove.yaml" --simulate-glove-blobs "${OUT}/users_moving.lcmlog"
+    --simulate-pivot-blobs "${OUT}/users_pivot.lcmlog" --ball-frames 300 --seed 7 --outlier-fraction 0.1)
+run(0 --fit-glove "${OUT}/fitted_glove.yaml" --calibration "${OUT}/wand.yaml" --glove "${GLOVE}"
+    --glove-capture "blobs:${OUT}/users_moving.lcmlog" --pivot-capture "blobs:${OUT}/users_pivot.lcmlog")
+message(STATUS "${output}")
+if(NOT output MATCHES "^links .* mm from [0-9]+ frames; tip offset .* pivot RMS")
+  message(FATAL_ERROR "--fit-glove did not print the fit:\n${output}")
+endif()
+expect_sequence_within("${OUT}/fitted_glove.yaml" link_lengths_mm "46.9;28.4;21.4" "47.1;28.6;21.6")
+expect_sequence_within("${OUT}/fitted_glove.yaml" tip_offset_mm "4.83;8.33;0.83" "5.17;8.67;1.17")
+execute_process(COMMAND "${DAEMON}" --source sim --glove "${OUT}/fitted_glove.yaml" --seconds 0.3 --quiet
+                        --lcm-url "file://${OUT}/daemon.lcmlog?mode=w"
+                RESULT_VARIABLE status OUTPUT_VARIABLE daemon_output ERROR_VARIABLE daemon_output)
+if(NOT status EQUAL 0 OR NOT daemon_output MATCHES "fitted_glove.yaml")
+  message(FATAL_ERROR "fingertrackd --glove fitted_glove.yaml exited ${status}:\n${daemon_output}")
+endif()
+
+# Bad glove, wand and fitting inputs: one line, exit code 2, nothing written.
+run(2 --points "${OUT}/known.csv" --image-size 1280x1024 --glove "${GLOVE}" --glove-capture "blobs:${OUT}/missing.lcmlog"
+    --out "${OUT}/x.yaml")
+expect_one_line_error("^command line: --glove-capture = blobs:.*missing.lcmlog: cannot be read as an LCM log$")
+run(2 --points "${OUT}/known.csv" --image-size 1280x1024 --wand-capture "blobs:${OUT}/wand.lcmlog" --wand-length-m 0
+    --out "${OUT}/x.yaml")
+expect_one_line_error("^command line: --wand-length-m = 0: must be")
+run(2 --simulate-wand-blobs "${OUT}/x.lcmlog")
+expect_one_line_error("^command line: --wand-length-m = 0: must be")
+run(2 --points "${OUT}/known.csv" --image-size 1280x1024 --glove "${GLOVE}" --glove-capture "${OUT}/glove.lcmlog"
+    --out "${OUT}/x.yaml")
+expect_one_line_error("^command line: --glove-capture = .*glove.lcmlog: must be blobs:FILE")
+run(2 --points "${OUT}/known.csv" --image-size 1280x1024 --glove "${GLOVE}" --glove-capture "blobs:${OUT}/known.csv"
+    --out "${OUT}/x.yaml")
+expect_one_line_error("known.csv: (cannot be read as an LCM log|holds no FINGERTRACK_BLOBS events)")
+# The wave's one-blob frames are no glove capture.
+run(2 --points "${OUT}/known.csv" --image-size 1280x1024 --glove "${GLOVE}" --glove-capture "blobs:${OUT}/wave.lcmlog"
+    --out "${OUT}/x.yaml")
+expect_one_line_error("glove frames = .*identified")
+run(2 --fit-glove "${OUT}/x_glove.yaml" --glove "${GLOVE}" --glove-capture "blobs:${OUT}/users_moving.lcmlog"
+    --pivot-capture "blobs:${OUT}/users_pivot.lcmlog")
+expect_one_line_error("^command line: --calibration: is required with --fit-glove")
+run(2 --fit-glove "${OUT}/x_glove.yaml" --calibration "${OUT}/wand.yaml" --glove "${GLOVE}"
+    --glove-capture "blobs:${OUT}/users_moving.lcmlog" --pivot-capture "blobs:${OUT}/users_moving.lcmlog")
+expect_one_line_error("pivot")
+if(EXISTS "${OUT}/x.yaml" OR EXISTS "${OUT}/x_glove.yaml" OR EXISTS "${OUT}/x.lcmlog")
+  message(FATAL_ERROR "a refused run wrote its output")
+endif()

@@ -214,7 +214,7 @@ struct BallOptions {
 
 double wandLength(const BallOptions& balls) {
   if (!(balls.wand_length_m > 0.0))
-    throw InputError("command line", "--wand-length-m", std::to_string(balls.wand_length_m),
+    throw InputError("command line", "--wand-length-m", formatValue(balls.wand_length_m),
                      "must be the wand's ball-to-ball length in metres (> 0)");
   return balls.wand_length_m;
 }
