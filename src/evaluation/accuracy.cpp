@@ -327,7 +327,8 @@ AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig
 }
 
 AccuracyResult runNees(const std::string& scenario, int runs, int frames,
-                       const sim::SimRigOptions& rig_options, const TrackerOptions& options) {
+                       const sim::SimRigOptions& rig_options, const TrackerOptions& options,
+                       std::uint64_t first_seed) {
   AccuracyResult result;
   result.name = scenario + "_nees";
   result.nees_runs = runs;
@@ -340,7 +341,7 @@ AccuracyResult runNees(const std::string& scenario, int runs, int frames,
   for (int run = 0; run < runs; ++run) {
     sim::ScenarioSpec spec = sim::scenarioByName(scenario);
     spec.frames = frames;
-    spec.seed = 1000 + static_cast<std::uint64_t>(run);
+    spec.seed = first_seed + static_cast<std::uint64_t>(run);
     sim::Simulator simulator(sim::makeRig(rig_options), glove, spec);
     Tracker tracker(simulator.rig(), glove, options);
     for (int index = 0; index < frames; ++index) {

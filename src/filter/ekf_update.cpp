@@ -168,7 +168,7 @@ bool positiveDefinite(const StateMatrix& P) noexcept {
 }
 
 UpdateOutcome josephUpdate(StateMatrix& P, const ObservedGroup& group, double gate,
-                           StateVector& correction) noexcept {
+                           StateVector& correction, StateMatrix* reported) noexcept {
   // Every group runs at the full kMaxMeasurementRows: the rows past group.rows are H = 0, r = 0,
   // σ² = 1, which add a unit block to S that is uncoupled from the real rows and contributes
   // exact zeros to χ², the gain and the covariance (one fixed-size code path, fully unrolled).
@@ -211,6 +211,22 @@ UpdateOutcome josephUpdate(StateMatrix& P, const ObservedGroup& group, double ga
   C.noalias() += NR.lazyProduct(N_transposed.transpose());
   addLowerProduct<0>(U.lazyProduct(C).eval(), U, P);
   mirrorLower(P);
+  if (reported) {
+    // The same K = U Nᵀ (K H = U G) on the reported covariance A with V = A(:, observed):
+    //   (I − K H) A (I − K H)ᵀ + K R_a Kᵀ = A + U C_a Uᵀ − W Uᵀ − U Wᵀ,
+    //   W = V Gᵀ,  C_a = G A_oo Gᵀ + Nᵀ R_a N.
+    StateMatrix& A = *reported;
+    const ObservedMatrix A_oo = A(kObservedStates, kObservedStates);
+    const ObservedColumns V = A(Eigen::all, kObservedStates);
+    const ObservedColumns W = V.lazyProduct(G.transpose());
+    ObservedMatrix C_a = G.lazyProduct(A_oo).lazyProduct(G.transpose());
+    const Eigen::Matrix<double, kObservedDim, kMaxMeasurementRows> NR_a =
+        N_transposed * group.reported_variance.asDiagonal();
+    C_a.noalias() += NR_a.lazyProduct(N_transposed.transpose());
+    addLowerProduct<0>((U.lazyProduct(C_a) - W).eval(), U, A);
+    addLowerProduct<0>((-U).eval(), W, A);
+    mirrorLower(A);
+  }
   outcome.accepted = true;
   return outcome;
 }

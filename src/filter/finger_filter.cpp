@@ -56,8 +56,13 @@ const char* toString(TrackingState state) {
 Violations FilterOptions::validate() const {
   Checks checks;
   for (Violation v : process.validate()) checks.require(false, "process." + v.key, v.value, v.rule);
+  for (Violation v : reported_process.validate()) {
+    checks.require(false, "reported_process." + v.key, v.value, v.rule);
+  }
   checks.positive("marker_sigma", marker_sigma);
   checks.positive("image_sigma_px", image_sigma_px);
+  checks.positive("reported_marker_sigma", reported_marker_sigma);
+  checks.positive("reported_image_sigma_px", reported_image_sigma_px);
   checks.inRange("joint_constraint_ratio", joint_constraint_ratio, 0.0, 2.0);
   checks.positive("joint_constraint_sigma_deg", joint_constraint_sigma_deg);
   checks.require(std::isfinite(gate_probability) && gate_probability > 0.5 &&
@@ -76,6 +81,12 @@ Violations FilterOptions::validate() const {
   checks.atLeast("max_consecutive_rejected_steps", max_consecutive_rejected_steps, 1);
   checks.inRange("prediction_horizon_s", prediction_horizon_s, 0.0, 1.0);
   return checks.take();
+}
+
+ProcessModelOptions FilterOptions::reportedProcess() const {
+  ProcessModelOptions reported = reported_process;
+  reported.joint_model = process.joint_model;
+  return reported;
 }
 
 bool FrameMeasurements::addImagePoint(CameraIndex camera, int marker, const Vec2& pixel_px) noexcept {
@@ -118,6 +129,7 @@ void FingerFilter::reset() noexcept {
   sigma.segment<2>(I::kAlpha).setConstant(degToRad(o.initial_joint_angle_sigma_deg));
   sigma.segment<2>(I::kAlphaRate).setConstant(o.initial_joint_rate_sigma);
   P_ = sigma.array().square().matrix().asDiagonal();
+  P_reported_ = P_;
 }
 
 bool FingerFilter::start(const MarkerSet& markers, TimeNs t) noexcept {
@@ -157,10 +169,13 @@ bool FingerFilter::predict(TimeNs t) noexcept {
       NoiseCache& slot = noise_cache_[noise_cache_next_];
       noise_cache_next_ = (noise_cache_next_ + 1) % noise_cache_.size();
       slot.Q = processNoiseBlocks(options_.process, dt);
+      slot.Q_reported = processNoiseBlocks(options_.reportedProcess(), dt);
       slot.dt = dt;
       noise = &slot;
     }
-    propagateCovariance(processTransition(x_, dt, options_.process.joint_model), noise->Q, P_);
+    const ProcessTransition transition = processTransition(x_, dt, options_.process.joint_model);
+    propagateCovariance(transition, noise->Q, P_);
+    propagateCovariance(transition, noise->Q_reported, P_reported_);
     x_ = propagateState(x_, dt, options_.process.joint_model);
   }
   t_ = t;
@@ -178,6 +193,7 @@ int FingerFilter::updateMarkers(const MarkerSet& markers,
   if (tracking_ == TrackingState::kLost) return 0;
   const auto predictions = predictMarkers(glove_, x_);
   const double sigma = options_.marker_sigma;
+  const double reported_variance = options_.reported_marker_sigma * options_.reported_marker_sigma;
   const ObservedMatrix P_observed = observedCovariance(P_);
   ObservedGroup group;
   int members = 0;
@@ -186,7 +202,7 @@ int FingerFilter::updateMarkers(const MarkerSet& markers,
     if (!found[i]) continue;
     if (markers[i].allFinite() &&
         passesOwnGate(P_observed, predictions[i], markers[i], sigma, gates_.point)) {
-      group.add(predictions[i].H, Vec3(markers[i] - predictions[i].z), sigma * sigma);
+      group.add(predictions[i].H, Vec3(markers[i] - predictions[i].z), sigma * sigma, reported_variance);
       ++members;
       in_group[i] = true;
     } else {
@@ -200,6 +216,7 @@ int FingerFilter::updateImagePoints(std::span<const ImageObservation> points) no
   if (tracking_ == TrackingState::kLost || points.empty()) return 0;
   const auto predictions = predictMarkers(glove_, x_);
   const double sigma = options_.image_sigma_px;
+  const double reported_variance = options_.reported_image_sigma_px * options_.reported_image_sigma_px;
   const ObservedMatrix P_observed = observedCovariance(P_);
   ObservedGroup group;
   int members = 0;
@@ -219,7 +236,7 @@ int FingerFilter::updateImagePoints(std::span<const ImageObservation> points) no
       continue;
     }
     if (passesOwnGate(P_observed, *pixel, point.pixel_px, sigma, gates_.pixel)) {
-      group.add(pixel->H, Vec2(point.pixel_px - pixel->z), sigma * sigma);
+      group.add(pixel->H, Vec2(point.pixel_px - pixel->z), sigma * sigma, reported_variance);
       ++members;
       in_group[marker] = true;
     } else {
@@ -237,7 +254,7 @@ bool FingerFilter::updateJointConstraint() noexcept {
   ObservedGroup group;
   group.add(constraint.H, Eigen::Matrix<double, 1, 1>(-constraint.z), sigma * sigma);
   StateVector correction;
-  const UpdateOutcome outcome = josephUpdate(P_, group, gates_.scalar, correction);
+  const UpdateOutcome outcome = josephUpdate(P_, group, gates_.scalar, correction, &P_reported_);
   if (!outcome.accepted) {
     ++counters_.constraints_rejected;
     return false;
@@ -288,7 +305,9 @@ FilterOutput FingerFilter::deferredStep(const FrameMeasurements& frame) noexcept
       reset();
     }
   }
-  if (tracking_ != TrackingState::kLost && !positiveDefinite(P_)) resetNumerical();
+  if (tracking_ != TrackingState::kLost && !(positiveDefinite(P_) && positiveDefinite(P_reported_))) {
+    resetNumerical();
+  }
   if (tracking_ == TrackingState::kLost && frame.fullChain()) start(frame.markers, frame.t);
   return output();
 }
@@ -316,8 +335,10 @@ FilterOutput FingerFilter::output() const noexcept {
   out.marker_visible = visible_;
   const PointPrediction tip = predictTipPosition(out.pose, out.markers, out.tip.translation());
   const Eigen::Matrix<double, 3, kObservedDim> tip_H = tip.H(Eigen::all, kObservedStates);
-  out.tip_position_covariance = tip_H * observedCovariance(P_) * tip_H.transpose();
-  out.orientation_covariance = P_.block<3, 3>(I::kOrientation, I::kOrientation);
+  const Mat3 tip_covariance = tip_H * observedCovariance(P_reported_) * tip_H.transpose();
+  // Exactly symmetric, whatever the rounding of the product.
+  out.tip_position_covariance = 0.5 * (tip_covariance + tip_covariance.transpose());
+  out.orientation_covariance = P_reported_.block<3, 3>(I::kOrientation, I::kOrientation);
   out.predicted_pose =
       chainPose(propagateState(x_, options_.prediction_horizon_s, options_.process.joint_model));
   out.predicted_tip = tipPose(glove_, out.predicted_pose);
@@ -330,7 +351,7 @@ int FingerFilter::commitGroup(const ObservedGroup& group, int members,
   if (members == 0) return 0;
   StateVector correction;
   const UpdateOutcome outcome =
-      josephUpdate(P_, group, gates_.group[static_cast<size_t>(group.rows)], correction);
+      josephUpdate(P_, group, gates_.group[static_cast<size_t>(group.rows)], correction, &P_reported_);
   if (!outcome.accepted) {
     ++counters_.groups_rejected;
     rejected += members;
@@ -351,9 +372,12 @@ bool FingerFilter::applyCorrection(const StateVector& correction) noexcept {
 }
 
 bool FingerFilter::healthy() const noexcept {
-  const auto diagonal = P_.diagonal().array();
-  if (!x_.allFinite() || !(diagonal > 0.0).all() || !diagonal.isFinite().all()) return false;
-  return defer_factorization_check_ || positiveDefinite(P_);
+  for (const StateMatrix* P : {&P_, &P_reported_}) {
+    const auto diagonal = P->diagonal().array();
+    if (!(diagonal > 0.0).all() || !diagonal.isFinite().all()) return false;
+  }
+  if (!x_.allFinite()) return false;
+  return defer_factorization_check_ || (positiveDefinite(P_) && positiveDefinite(P_reported_));
 }
 
 

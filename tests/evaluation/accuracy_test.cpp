@@ -92,6 +92,15 @@ TEST(Tracking, OcclusionPatternsAreTrackedThroughout) {
   EXPECT_LE(occlusion.tip_rmse_mm, 2.0 * slow.tip_rmse_mm);
 }
 
+TEST(Tracking, PublishedCovarianceTellsTheTruthInSlow) {
+  // Fewer runs than the benchmark's 50 (wider band), on the benchmark's seeds.
+  const AccuracyResult nees = runNees("slow", 20, 300);
+  EXPECT_GT(nees.nees_pos_mean, nees.nees_band_low);
+  EXPECT_LT(nees.nees_pos_mean, nees.nees_band_high);
+  EXPECT_GT(nees.nees_rot_mean, nees.nees_band_low);
+  EXPECT_LT(nees.nees_rot_mean, nees.nees_band_high);
+}
+
 TEST(Tracking, GrabsDetectedWithoutFalseEventsAndQuickly) {
   const AccuracyResult grab = trackedRun("grab", 1500);
   ASSERT_GE(grab.true_grabs, 3);

@@ -156,7 +156,12 @@ TEST(FingerFilter, RandomWalkJointsStillTrackFlexionButLag) {
 /// Tracks 1 s with all markers, then 1.5 s with the given pattern; errors over the occlusion.
 /// Without image points the markers seen by one camera are dropped instead.
 RunStats occlusionRun(const Hidden& pattern, unsigned seed, bool use_image_points = true) {
-  FingerFilter filter = makeFilter();
+  // The sensor has the design noise, so the published covariance is judged under it.
+  FilterOptions options;
+  options.reported_marker_sigma = options.marker_sigma;
+  options.reported_image_sigma_px = options.image_sigma_px;
+  options.reported_process = options.process;
+  FingerFilter filter = makeFilter(options);
   Sensor sensor(filter.glove(), testing::stereoRig(), seed);
   Hidden applied = pattern;
   if (!use_image_points) {
@@ -381,24 +386,35 @@ TEST(FingerFilter, OldFramesAreIgnored) {
   EXPECT_EQ(filter.counters().starts, starts);
 }
 
-/// NEES at the end of one run whose truth is sampled from the filter's own process model.
+/// NEES at the end of one run whose truth is sampled from a process model.
 struct Nees {
   double position = 0.0;
   double orientation = 0.0;
 };
 
-Nees neesOfOneRun(const FilterOptions& options, unsigned seed, bool with_occlusion) {
+/// Which noise the truth and the sensor follow, and which covariance is checked against them.
+enum class NoiseTruth {
+  /// The filter's design noise (options.process, marker_sigma, image_sigma_px); covariance().
+  kDesign,
+  /// The reported noise (reported_process, reported_*_sigma); reportedCovariance().
+  kReported,
+};
+
+Nees neesOfOneRun(const FilterOptions& options, unsigned seed, bool with_occlusion,
+                  NoiseTruth noise, NoiseTruth judged_by) {
   const GloveModel glove;
   const Rig rig = testing::stereoRig();
   FingerFilter filter(glove, rig, options);
-  Sensor sensor(glove, rig, seed, options.marker_sigma, options.image_sigma_px);
+  const bool reported = noise == NoiseTruth::kReported;
+  Sensor sensor(glove, rig, seed, reported ? options.reported_marker_sigma : options.marker_sigma,
+                reported ? options.reported_image_sigma_px : options.image_sigma_px);
   std::mt19937& rng = sensor.rng();
   std::normal_distribution<double> normal(0.0, 1.0);
 
   FilterState truth = stateAtRest(Trajectory{}.at(0.0));
   const double dt = 1.0 / kFps;
   StateMatrix Q;
-  processNoise(options.process, dt, Q);
+  processNoise(reported ? options.reportedProcess() : options.process, dt, Q);
   const StateMatrix Q_sqrt = Q.llt().matrixL();
   Hidden pattern{};
   pattern[0][1] = true;
@@ -415,7 +431,8 @@ Nees neesOfOneRun(const FilterOptions& options, unsigned seed, bool with_occlusi
   }
   EXPECT_EQ(filter.trackingState(), TrackingState::kTracking);
   const StateVector error = boxminus(truth, filter.state());
-  const StateMatrix& P = filter.covariance();
+  const StateMatrix& P =
+      judged_by == NoiseTruth::kReported ? filter.reportedCovariance() : filter.covariance();
   Nees nees;
   const Vec3 e_p = error.segment<3>(StateIndex::kPosition);
   const Vec3 e_r = error.segment<3>(StateIndex::kOrientation);
@@ -424,7 +441,7 @@ Nees neesOfOneRun(const FilterOptions& options, unsigned seed, bool with_occlusi
   return nees;
 }
 
-void expectConsistentNees(bool with_occlusion) {
+FilterOptions gentleMotionOptions() {
   FilterOptions options;
   // Gentle motion so that the truth stays a plausible hand over the run.
   options.process.jerk_noise = 2.0;
@@ -434,27 +451,75 @@ void expectConsistentNees(bool with_occlusion) {
   options.initial_acceleration_sigma = 1.0;
   options.initial_angular_velocity_sigma = 0.5;
   options.initial_joint_rate_sigma = 0.5;
-  constexpr int kRuns = 100;
-  double position = 0, orientation = 0;
-  for (int run_index = 0; run_index < kRuns; ++run_index) {
-    const Nees nees = neesOfOneRun(options, 1000u + static_cast<unsigned>(run_index), with_occlusion);
-    position += nees.position / kRuns;
-    orientation += nees.orientation / kRuns;
-  }
-  // The sum of kRuns NEES values of 3 dof is χ²(3 kRuns) if the covariance tells the truth.
-  const double lo = chiSquareQuantile(0.025, 3 * kRuns) / kRuns;
-  const double hi = chiSquareQuantile(0.975, 3 * kRuns) / kRuns;
-  std::printf("NEES over %d runs%s: position %.2f, orientation %.2f, band [%.2f, %.2f]\n", kRuns,
-              with_occlusion ? " (occluded half)" : "", position, orientation, lo, hi);
-  EXPECT_GT(position, lo);
-  EXPECT_LT(position, hi);
-  EXPECT_GT(orientation, lo);
-  EXPECT_LT(orientation, hi);
+  return options;
 }
 
-TEST(FingerFilter, NeesIsInsideTheChiSquareBand) { expectConsistentNees(false); }
+constexpr int kNeesRuns = 100;
 
-TEST(FingerFilter, NeesIsInsideTheChiSquareBandWithImageObservations) { expectConsistentNees(true); }
+Nees meanNees(const FilterOptions& options, bool with_occlusion, NoiseTruth noise,
+              NoiseTruth judged_by) {
+  Nees mean;
+  for (int run_index = 0; run_index < kNeesRuns; ++run_index) {
+    const Nees nees =
+        neesOfOneRun(options, 1000u + static_cast<unsigned>(run_index), with_occlusion, noise, judged_by);
+    mean.position += nees.position / kNeesRuns;
+    mean.orientation += nees.orientation / kNeesRuns;
+  }
+  return mean;
+}
+
+void expectInsideTheBand(const Nees& nees, const char* what) {
+  // The sum of kNeesRuns NEES values of 3 dof is χ²(3 kNeesRuns) if the covariance tells the truth.
+  const double lo = chiSquareQuantile(0.025, 3 * kNeesRuns) / kNeesRuns;
+  const double hi = chiSquareQuantile(0.975, 3 * kNeesRuns) / kNeesRuns;
+  std::printf("NEES over %d runs%s: position %.2f, orientation %.2f, band [%.2f, %.2f]\n", kNeesRuns,
+              what, nees.position, nees.orientation, lo, hi);
+  EXPECT_GT(nees.position, lo) << what;
+  EXPECT_LT(nees.position, hi) << what;
+  EXPECT_GT(nees.orientation, lo) << what;
+  EXPECT_LT(nees.orientation, hi) << what;
+}
+
+TEST(FingerFilter, NeesIsInsideTheChiSquareBand) {
+  expectInsideTheBand(meanNees(gentleMotionOptions(), false, NoiseTruth::kDesign, NoiseTruth::kDesign), "");
+}
+
+TEST(FingerFilter, NeesIsInsideTheChiSquareBandWithImageObservations) {
+  expectInsideTheBand(meanNees(gentleMotionOptions(), true, NoiseTruth::kDesign, NoiseTruth::kDesign), " (occluded half)");
+}
+
+// The gains designed for 4× the actual marker noise and a livelier motion: the published
+// (reported) covariance must match the errors under the actual noise, the design covariance not.
+FilterOptions conservativeDesignOptions() {
+  FilterOptions options = gentleMotionOptions();
+  options.reported_process = options.process;
+  options.reported_marker_sigma = 0.25 * options.marker_sigma;
+  options.reported_image_sigma_px = 0.25 * options.image_sigma_px;
+  options.process.jerk_noise *= 3.0;
+  options.process.angular_acceleration_noise *= 3.0;
+  options.process.joint_acceleration_noise *= 3.0;
+  return options;
+}
+
+TEST(FingerFilter, ReportedCovarianceIsConsistentUnderTheActualNoise) {
+  const FilterOptions options = conservativeDesignOptions();
+  expectInsideTheBand(meanNees(options, false, NoiseTruth::kReported, NoiseTruth::kReported),
+                      " (reported covariance)");
+  expectInsideTheBand(meanNees(options, true, NoiseTruth::kReported, NoiseTruth::kReported),
+                      " (reported covariance, occluded half)");
+}
+
+TEST(FingerFilter, DesignCovarianceOverstatesTheErrorsUnderTheActualNoise) {
+  // The same runs judged by the covariance the gains use: far below the band, which is why the
+  // output publishes the reported one.
+  const Nees nees = meanNees(conservativeDesignOptions(), false, NoiseTruth::kReported,
+                             NoiseTruth::kDesign);
+  const double lo = chiSquareQuantile(0.025, 3 * kNeesRuns) / kNeesRuns;
+  std::printf("NEES by the design covariance: position %.2f, orientation %.2f\n", nees.position,
+              nees.orientation);
+  EXPECT_LT(nees.position, 0.5 * lo);
+  EXPECT_LT(nees.orientation, 0.5 * lo);
+}
 
 }  // namespace
 }  // namespace fingertrack

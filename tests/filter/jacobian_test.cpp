@@ -387,6 +387,56 @@ TEST(JosephUpdate, ObservedGroupMatchesTheDenseUpdate) {
   }
 }
 
+TEST(JosephUpdate, ReportedCovarianceTakesTheSameGainInJosephForm) {
+  std::mt19937 rng(12);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  const StateMatrix P0 = randomCovariance(rng);
+  const StateMatrix A0 = randomCovariance(rng);
+  constexpr int kRows = 6;
+  ObservedGroup group;
+  MeasurementJacobian H = MeasurementJacobian::Zero(kRows, kStateDim);
+  MeasurementVector r(kRows);
+  MeasurementCovariance R = MeasurementCovariance::Zero(kRows, kRows);
+  MeasurementCovariance R_actual = MeasurementCovariance::Zero(kRows, kRows);
+  for (int block = 0; block < 2; ++block) {
+    Eigen::Matrix<double, 3, kStateDim> H_rows = Eigen::Matrix<double, 3, kStateDim>::Zero();
+    Vec3 r_rows;
+    for (int i = 0; i < 3; ++i) {
+      r_rows(i) = noise(rng);
+      for (const int j : kObservedStates) H_rows(i, j) = noise(rng);
+    }
+    const double variance = 0.5 + std::abs(noise(rng));
+    const double actual = 0.05 * variance;
+    ASSERT_TRUE(group.add(H_rows, r_rows, variance, actual));
+    for (int i = 0; i < 3; ++i) {
+      H.row(3 * block + i) = H_rows.row(i);
+      r(3 * block + i) = r_rows(i);
+      R(3 * block + i, 3 * block + i) = variance;
+      R_actual(3 * block + i, 3 * block + i) = actual;
+    }
+  }
+  StateMatrix P = P0, A = A0;
+  StateVector correction = StateVector::Zero();
+  ASSERT_TRUE(josephUpdate(P, group, 1e9, correction, &A).accepted);
+
+  // The gain comes from P (the design); A only receives it.
+  const MeasurementCovariance S = H * P0 * H.transpose() + R;
+  const Eigen::Matrix<double, kStateDim, Eigen::Dynamic> K = P0 * H.transpose() * S.inverse();
+  const StateMatrix I_KH = StateMatrix::Identity() - K * H;
+  const StateMatrix A_expected = I_KH * A0 * I_KH.transpose() + K * R_actual * K.transpose();
+  const StateMatrix P_expected = I_KH * P0 * I_KH.transpose() + K * R * K.transpose();
+  EXPECT_LT((A - A_expected).norm() / A_expected.norm(), 1e-10);
+  EXPECT_LT((P - P_expected).norm() / P_expected.norm(), 1e-10);
+  EXPECT_LT((correction - K * r).norm() / correction.norm(), 1e-10);
+  EXPECT_EQ(A, A.transpose());
+  // With the actual noise equal to the design's and A = P, both stay the same matrix.
+  ObservedGroup same = group;
+  same.reported_variance = same.variance;
+  StateMatrix P_same = P0, A_same = P0;
+  ASSERT_TRUE(josephUpdate(P_same, same, 1e9, correction, &A_same).accepted);
+  EXPECT_LT((A_same - P_same).norm() / P_same.norm(), 1e-12);
+}
+
 TEST(JosephUpdate, PositiveDefiniteAgreesWithEigensAndRejectsNaN) {
   std::mt19937 rng(12);
   for (int trial = 0; trial < 20; ++trial) {

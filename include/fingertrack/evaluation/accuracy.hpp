@@ -1,6 +1,7 @@
 #pragma once
 // Accuracy of the reconstruction against the simulator's ground truth, per named scenario.
 // fingertrack-bench prints and writes these; the tests run short versions and assert the goals.
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -98,10 +99,12 @@ AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig
                            const TrackerOptions& options = {});
 
 /// NEES of tip position and base orientation over `runs` seeded runs of `scenario` with
-/// `frames` frames each; fills the nees_* fields of the returned result (named "<scenario>_nees").
+/// `frames` frames each, seeds first_seed, first_seed + 1, …; fills the nees_* fields of the
+/// returned result (named "<scenario>_nees"). The benchmark's seeds start at 1000; the reported
+/// noise of the filter was tuned on seeds from 5000 (docs/filter.md).
 AccuracyResult runNees(const std::string& scenario, int runs, int frames,
                        const sim::SimRigOptions& rig_options = {},
-                       const TrackerOptions& options = {});
+                       const TrackerOptions& options = {}, std::uint64_t first_seed = 1000);
 
 Percentiles percentiles(std::vector<double> samples);
 

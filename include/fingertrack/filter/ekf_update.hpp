@@ -58,19 +58,27 @@ struct ObservedGroup {
       Eigen::Matrix<double, kMaxMeasurementRows, kObservedDim>::Zero();
   Eigen::Matrix<double, kMaxMeasurementRows, 1> residual =
       Eigen::Matrix<double, kMaxMeasurementRows, 1>::Zero();
-  /// Diagonal of R.
+  /// Diagonal of R: the noise the gain is designed for.
   Eigen::Matrix<double, kMaxMeasurementRows, 1> variance =
       Eigen::Matrix<double, kMaxMeasurementRows, 1>::Ones();
+  /// Diagonal of the noise the measurements actually have (docs/filter.md, "Reported
+  /// covariance"); only the reported covariance uses it.
+  Eigen::Matrix<double, kMaxMeasurementRows, 1> reported_variance =
+      Eigen::Matrix<double, kMaxMeasurementRows, 1>::Ones();
 
-  /// Appends Rows rows with Jacobian H_full (zero outside kObservedStates), residual and σ².
-  /// False (nothing added) when the capacity is exhausted.
+  /// Appends Rows rows with Jacobian H_full (zero outside kObservedStates), residual, σ² of the
+  /// design and the actual σ² (the design's unless given). False (nothing added) when the
+  /// capacity is exhausted.
   template <int Rows>
   bool add(const Eigen::Matrix<double, Rows, kStateDim>& H_full,
-           const Eigen::Matrix<double, Rows, 1>& row_residual, double row_variance) noexcept {
+           const Eigen::Matrix<double, Rows, 1>& row_residual, double row_variance,
+           double row_reported_variance = -1.0) noexcept {
     if (rows + Rows > kMaxMeasurementRows) return false;
     H.template middleRows<Rows>(rows) = H_full(Eigen::all, kObservedStates);
     residual.template segment<Rows>(rows) = row_residual;
     variance.template segment<Rows>(rows).setConstant(row_variance);
+    reported_variance.template segment<Rows>(rows).setConstant(
+        row_reported_variance > 0.0 ? row_reported_variance : row_variance);
     rows += Rows;
     return true;
   }
@@ -82,8 +90,12 @@ Eigen::Matrix<double, kObservedDim, kObservedDim> observedCovariance(const State
 /// josephUpdate for an ObservedGroup: the same gate, gain and Joseph form, equal up to rounding,
 /// computed as a rank-8 correction of P through its observed columns (docs/filter.md, "Update"),
 /// with fixed-size matrices only. P comes out exactly symmetric.
+///
+/// With `reported` given, the gain K computed from P is also applied to it in Joseph form with
+/// the group's reported_variance: reported ← (I − K H) reported (I − K H)ᵀ + K R_actual Kᵀ, the
+/// error covariance of this (deliberately conservative) gain under the actual noise.
 UpdateOutcome josephUpdate(StateMatrix& P, const ObservedGroup& group, double gate,
-                           StateVector& correction) noexcept;
+                           StateVector& correction, StateMatrix* reported = nullptr) noexcept;
 
 /// Whether a Cholesky factorisation of P succeeds (false for NaN entries too).
 bool positiveDefinite(const StateMatrix& P) noexcept;

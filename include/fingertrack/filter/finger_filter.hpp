@@ -47,6 +47,17 @@ struct FilterOptions {
   double marker_sigma = 0.00015;
   /// σ of each coordinate of a blob centroid, pixels.
   double image_sigma_px = 0.3;
+  /// The noise the measurements and the motion actually have, for the published covariance only
+  /// (docs/filter.md, "Reported covariance"): the gains keep the conservative noise above, the
+  /// published covariance is those gains' error covariance under this noise. Metres, pixels;
+  /// reported_process.joint_model is ignored (process.joint_model holds for both).
+  double reported_marker_sigma = 0.00003;
+  double reported_image_sigma_px = 0.07;
+  ProcessModelOptions reported_process{.jerk_noise = 4.0,
+                                       .angular_acceleration_noise = 1.2,
+                                       .joint_model = JointModel::kConstantRate,
+                                       .joint_acceleration_noise = 4.0,
+                                       .joint_rate_noise = 1.2};
   /// The biological constraint β ≈ ratio · α and its σ.
   double joint_constraint_ratio = 2.0 / 3.0;
   double joint_constraint_sigma_deg = 5.0;
@@ -72,6 +83,9 @@ struct FilterOptions {
   int max_consecutive_rejected_steps = 5;
   /// Latency compensation: the output also holds the pose predicted this far ahead, seconds.
   double prediction_horizon_s = 0.05;
+
+  /// reported_process with process's joint model.
+  ProcessModelOptions reportedProcess() const;
 
   /// Keys as the fields are named, "process.…" for the process model.
   Violations validate() const;
@@ -181,7 +195,10 @@ class FingerFilter {
   TrackingState trackingState() const noexcept { return tracking_; }
   TimeNs time() const noexcept { return t_; }
   const FilterState& state() const noexcept { return x_; }
+  /// The covariance the gain and the gates use (for the conservative design noise).
   const StateMatrix& covariance() const noexcept { return P_; }
+  /// The covariance the output publishes: the same gains under the reported (actual) noise.
+  const StateMatrix& reportedCovariance() const noexcept { return P_reported_; }
   const FilterCounters& counters() const noexcept { return counters_; }
   const FilterOptions& options() const noexcept { return options_; }
   const GloveModel& glove() const noexcept { return glove_; }
@@ -218,6 +235,7 @@ class FingerFilter {
 
   FilterState x_;
   StateMatrix P_ = StateMatrix::Identity();
+  StateMatrix P_reported_ = StateMatrix::Identity();
   TimeNs t_ = 0;
   TimeNs last_accepted_t_ = 0;
   TrackingState tracking_ = TrackingState::kLost;
@@ -230,6 +248,7 @@ class FingerFilter {
   struct NoiseCache {
     double dt = 0.0;
     ProcessNoise Q;
+    ProcessNoise Q_reported;
   };
   std::array<NoiseCache, 2> noise_cache_{};
   size_t noise_cache_next_ = 0;
