@@ -226,3 +226,22 @@ expect_one_line_error("pivot")
 if(EXISTS "${OUT}/x.yaml" OR EXISTS "${OUT}/x_glove.yaml" OR EXISTS "${OUT}/x.lcmlog")
   message(FATAL_ERROR "a refused run wrote its output")
 endif()
+
+# Live glove capture: the wave from the points file, the gloved hand rendered by the simulator
+# (sim:slow, on the same simulated rig) for 3 s of its clock, kept where each camera shows four
+# blobs, recorded as a blobs: log that calibrates again to the same glove frames. (sim:slow turns
+# the hand little, so this checks the path, not the accuracy: see docs/calibration.md.)
+run(0 --points "${OUT}/known.csv" --image-size 1280x1024 --source sim:slow --capture-glove 3 --glove "${GLOVE}"
+    --record-glove "${OUT}/live_glove.lcmlog" --out "${OUT}/live_glove.yaml")
+string(REGEX MATCH "glove capture: time limit reached, ([0-9]+) of [0-9]+ frame sets with 4 blobs" found "${output}")
+set(live_frames "${CMAKE_MATCH_1}")
+if(NOT found OR live_frames LESS 100 OR NOT output MATCHES "\\(scale: glove\\)")
+  message(FATAL_ERROR "live glove capture unexpected:\n${output}")
+endif()
+run(0 --points "${OUT}/known.csv" --image-size 1280x1024 --glove "${GLOVE}" --glove-capture "blobs:${OUT}/live_glove.lcmlog"
+    --out "${OUT}/live_glove_again.yaml")
+if(NOT output MATCHES "glove: ${live_frames} frames")
+  message(FATAL_ERROR "the recorded live glove capture did not give the same ${live_frames} frames:\n${output}")
+endif()
+run(2 --points "${OUT}/known.csv" --image-size 1280x1024 --capture-glove 3 --out "${OUT}/x.yaml")
+expect_one_line_error("^command line: --capture-glove = 3: needs --source$")

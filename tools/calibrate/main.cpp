@@ -359,6 +359,40 @@ void simulate(const SimulationOutputs& out, const Rig& rig, const WaveOptions& w
                 "the calibration refuses it: add a glove or wand capture, or --tilt-deg 20\n");
 }
 
+
+/// --capture-glove: after the wave, the gloved hand moving in view of the same source; frame sets
+/// with exactly the layout's ball count in each camera (after the wave's mask) are kept.
+BallCapture captureBallsLive(FrameSource& source, BallLayout layout, double seconds, const StaticMask* mask,
+                             const std::string& record_path) {
+  WaveCaptureOptions options;
+  options.learn_mask = false;
+  options.max_seconds = seconds;
+  // The one-blob samples this capture also collects are not used: a bound, not a goal.
+  options.target_samples = 100'000;
+  WaveCapture capture(0, 0, options);
+  if (mask) capture.setMask(*mask);
+  std::unique_ptr<BlobsLogWriter> recorder;
+  if (!record_path.empty()) recorder = std::make_unique<BlobsLogWriter>(record_path, "--record-glove");
+  BallCapture balls{std::move(layout), {}};
+  const auto wanted = static_cast<std::size_t>(balls.layout.balls);
+  std::printf("capturing the %s for %.0f s: move it through the whole workspace, turning and bending it\n",
+              balls.layout.name.c_str(), seconds);
+  const CaptureEnd end = runCapture(source, capture, g_stop, [&](const WaveCapture& c, TimeNs t_ns,
+                                                                 std::span<const std::int64_t> sequences) {
+    const auto& blobs = c.lastBlobs();
+    if (blobs.size() != 2 || blobs[0].size() != wanted || blobs[1].size() != wanted) return;
+    BlobFrame& frame = balls.frames.emplace_back();
+    frame.t_ns = t_ns;
+    for (std::size_t camera = 0; camera < 2; ++camera)
+      for (const Blob& blob : blobs[camera]) frame.blobs[camera].push_back(blob.centroid_px);
+    if (recorder) recorder->write(FrameMetadata{t_ns, source.wallOffsetNs(), sequences[0]}, blobs, sequences);
+    if (enterPressed()) g_stop = true;
+  });
+  std::printf("%s capture: %s, %zu of %lld frame sets with %zu blobs in each camera\n", balls.layout.name.c_str(),
+              toString(end), balls.frames.size(), static_cast<long long>(capture.counts().sets), wanted);
+  g_stop = false;
+  return balls;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -446,6 +480,12 @@ int main(int argc, char** argv) {
   app.add_option("--simulate-truth", simulated.truth, "write the simulated rig's true calibration file");
   app.add_option("--ball-frames", simulated.ball_frames, "frames of each simulated glove, wand and pivot capture")
       ->capture_default_str();
+  double capture_glove_s = 0.0;
+  std::string record_glove;
+  app.add_option("--capture-glove", capture_glove_s,
+                 "after the wave (or with --points: instead of it), capture the gloved hand from --source for this "
+                 "many seconds and use it as a glove capture");
+  app.add_option("--record-glove", record_glove, "record the --capture-glove frames as a blobs: log");
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -469,7 +509,18 @@ int main(int argc, char** argv) {
       fitGloveCommand(balls, calibration_path);
       return 0;
     }
-    const int sources = (points_path.empty() ? 0 : 1) + (live.source.empty() ? 0 : 1) + (calibration_path.empty() ? 0 : 1);
+    // --points with --source: the wave from the file, the glove live.
+    const bool glove_live = capture_glove_s > 0.0;
+    if (glove_live && live.source.empty())
+      throw InputError("command line", "--capture-glove", formatValue(capture_glove_s), "needs --source");
+    const bool wave_from_points = !points_path.empty() && glove_live;
+    if (glove_live && parseSourceSpec(live.source).kind == "blobs")
+      throw InputError("command line", "--capture-glove", live.source,
+                       "captures live; give a recorded glove as --glove-capture blobs:FILE");
+    if (wave_from_points && table_live)
+      throw InputError("command line", "--table", "", "follows a live wave, not --points (use --table-points)");
+    const int sources = (points_path.empty() ? 0 : 1) + (live.source.empty() || wave_from_points ? 0 : 1) +
+                        (calibration_path.empty() ? 0 : 1);
     if (sources == 0)
       throw InputError("command line", "--points", "", "is required (or --source, --calibration, --simulate-points)");
     if (sources > 1)
@@ -497,7 +548,8 @@ int main(int argc, char** argv) {
       throw InputError("command line", "--calibration", calibration_path,
                        "takes no --glove-capture or --wand-capture unless with --fit-glove");
     // Read before a live capture, so that a wrong file ends the run before the user waves.
-    const std::vector<BallCapture> ball_captures = loadBallCaptures(balls);
+    std::vector<BallCapture> ball_captures = loadBallCaptures(balls);
+    const BallLayout live_glove_layout = glove_live ? gloveLayout(loadGlove(balls.glove_path)) : BallLayout{};
     if (!table_files.empty() || table_live)
       if (calibration_path.empty() && options.baseline_m <= 0.0 && ball_captures.empty())
         throw InputError("command line", "--baseline-m", "",
@@ -540,6 +592,11 @@ int main(int argc, char** argv) {
         std::printf("capture: %s\n", toString(end));
         samples = capture->samples();
         g_stop = false;
+      }
+      if (glove_live) {
+        if (!source) source = openCaptureSource(live);
+        ball_captures.push_back(captureBallsLive(*source, live_glove_layout, capture_glove_s,
+                                                 capture ? &capture->mask() : nullptr, record_glove));
       }
       if (!save_points.empty()) {
         writePointsFile(save_points, samples);
