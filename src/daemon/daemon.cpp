@@ -335,10 +335,11 @@ struct Daemon::Impl {
       if (state != camera_health[c].state) {
         changed = true;
         const std::string name = source->camera(static_cast<CameraIndex>(c)).name();
+        // Worded unlike the "camera N (NAME): device lost" line, which scripts wait for.
         if (state == CameraState::kStalled)
-          spdlog::warn("camera {} ({}) stalled: no frame for {:.1f} ms", c, name, 1e-6 * static_cast<double>(age));
+          spdlog::warn("camera {} stalled: {} sent no frame for {:.1f} ms", c, name, 1e-6 * static_cast<double>(age));
         else if (state == CameraState::kStreaming)
-          spdlog::info("camera {} ({}) streams again", c, name);
+          spdlog::info("camera {} streams again: {}", c, name);
       }
       camera_health[c] = CameraHealth{state, age};
     }
@@ -665,6 +666,8 @@ DaemonExit Daemon::run(const std::atomic<bool>& stop, bool live_status) {
   Impl& d = *impl_;
   if (d.source) d.source->start();
   d.started_ns = monotonicNowNs();
+  // A live camera's silence counts from the start; offline, from the source's first frame.
+  if (d.live()) d.clock_start_ns = d.started_ns;
   d.notifier.ready();
   DaemonExit exit = DaemonExit::kStopped;
   if (d.spec.kind == "blobs")
