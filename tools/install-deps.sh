@@ -15,6 +15,10 @@ packages=(
   libsystemd-dev systemd
   v4l-utils libv4l-dev
   iproute2 util-linux procps
+  # fingertrack-view's screenshot test runs a real X window under Xvfb
+  xvfb xauth
+  # the fuzz targets (libFuzzer) and the ASan+UBSan build of the tests
+  clang-14 libclang-rt-14-dev
 )
 if ! dpkg-query -W -f='${Status}\n' "${packages[@]}" 2>/dev/null | grep -qv 'install ok installed' \
    && [ "$(dpkg-query -W -f='${Status}\n' "${packages[@]}" 2>/dev/null | wc -l)" -eq "${#packages[@]}" ]; then
