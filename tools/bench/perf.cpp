@@ -11,7 +11,9 @@
 #include <ctime>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <numeric>
+#include <optional>
 #include <sstream>
 
 #include <opencv2/core.hpp>
@@ -23,10 +25,12 @@
 
 #include "fingertrack/core/input_error.hpp"
 #include "fingertrack/evaluation/accuracy.hpp"
+#include "fingertrack/matching/chain_matcher.hpp"
 #include "fingertrack/pipeline/tracker.hpp"
 #include "fingertrack/publish/messages.hpp"
 #include "fingertrack/sim/sim_rig.hpp"
 #include "fingertrack/sim/simulator.hpp"
+#include "fingertrack/stereo/epipolar.hpp"
 #include "fingertrack/vision/pair_segmenter.hpp"
 #include "fingertrack/vision/segmentation_kernels.hpp"
 
@@ -329,7 +333,49 @@ SegmentComparison compareSegmentation(FrameRing& ring, const PerfOptions& option
 // The full step on pairs.
 
 struct PairSamples {
-  std::vector<double> total, cpu, segment, candidates, match, filter, encode;
+  std::vector<double> total, cpu, segment, candidates, match, filter, encode, matching, matching_prior;
+  std::int64_t prior_same_chain = 0;
+};
+
+/// A blob within this many pixels of a predicted marker's reprojection may be that marker: the
+/// matcher's 3-D prior_gate (15 mm) at the rig's ≈ 1 m and f ≈ 1100 px is ≈ 16 px.
+constexpr double kPriorGatePx = 20.0;
+
+/// Times matching alone (candidates + chain) on a step's undistorted points, with and without
+/// the prediction, in thread CPU time: a few µs, which wall-clock preemption would swamp.
+class MatchingTimer {
+ public:
+  MatchingTimer(const Rig& rig, const GloveModel& glove) : rig_(rig), glove_(glove) {}
+
+  void time(const Reconstruction& r, const std::optional<MarkerSet>& predicted, PairSamples& samples) {
+    const double start = threadCpuMicroseconds();
+    findStereoCandidates(rig_, 0, 1, r.points[0], r.points[1], options_.reconstruction.epipolar, stereo_, candidates_);
+    g_sink = static_cast<std::uint64_t>(
+        matchChain(glove_, candidates_, options_.reconstruction.matcher, std::nullopt, matcher_).foundCount());
+    samples.matching.push_back(threadCpuMicroseconds() - start);
+    if (!predicted) return;
+    MarkerPrior prior;
+    prior.positions = *predicted;
+    prior.valid = {true, true, true, true};
+    const double prior_start = threadCpuMicroseconds();
+    findStereoCandidatesNearPrior(rig_, 0, 1, r.points[0], r.points[1], *predicted, kPriorGatePx,
+                                  options_.reconstruction.epipolar, stereo_, candidates_);
+    const ChainMatch chain = matchChain(glove_, candidates_, options_.reconstruction.matcher, prior, matcher_);
+    samples.matching_prior.push_back(threadCpuMicroseconds() - prior_start);
+    bool same = chain.full() && r.chain.full();
+    for (int k = 0; same && k < kMarkerCount; ++k) {
+      same = chain.positions[static_cast<size_t>(k)] == r.chain.positions[static_cast<size_t>(k)];
+    }
+    samples.prior_same_chain += same ? 1 : 0;
+  }
+
+ private:
+  const Rig& rig_;
+  const GloveModel& glove_;
+  const TrackerOptions options_;
+  StereoScratch stereo_;
+  MatcherScratch matcher_;
+  std::vector<StereoCandidate> candidates_;
 };
 
 PairRun runPairs(FrameRing& ring, int width, int height, int spurious, const PerfOptions& options) {
@@ -363,6 +409,7 @@ PairRun runPairs(FrameRing& ring, int width, int height, int spurious, const Per
   const auto frame_period_ns = static_cast<TimeNs>(1e9 / simulator.spec().fps);
 
   Tracker tracker(simulator.rig(), glove);
+  MatchingTimer matching_timer(simulator.rig(), glove);
   const SegmentOptions segment_options = TrackerOptions{}.reconstruction.segment;
   PairSegmenter pair_segmenter;
   std::vector<std::vector<Blob>> blobs(2);
@@ -376,6 +423,9 @@ PairRun runPairs(FrameRing& ring, int width, int height, int spurious, const Per
     for (std::int64_t k = 0; k < pairs; ++k, ++step_index) {
       views = {ring.view(2 * k), ring.view(2 * k + 1)};
       const TimeNs t = step_index * frame_period_ns;
+      // The prior the tracker is about to use (it predicts the same way inside process()).
+      const std::optional<MarkerSet> predicted =
+          samples != nullptr && !two_cores ? tracker.filter().predictedMarkers(t) : std::nullopt;
       const double cpu_start = two_cores ? 0.0 : threadCpuMicroseconds();
       const auto start = Clock::now();
       const TrackStep* step = nullptr;
@@ -399,6 +449,7 @@ PairRun runPairs(FrameRing& ring, int width, int height, int spurious, const Per
       samples->match.push_back(r.times.match_us);
       samples->filter.push_back(step->filter_us);
       samples->encode.push_back(microsecondsBetween(tracked, done));
+      if (!two_cores) matching_timer.time(r, predicted, *samples);
       full_chains += r.chain.full() ? 1 : 0;
       blob_total += static_cast<std::int64_t>(r.blobs[0].size() + r.blobs[1].size());
       ++tracked_steps;
@@ -427,6 +478,11 @@ PairRun runPairs(FrameRing& ring, int width, int height, int spurious, const Per
   run.filter = spreadOf(one.filter);
   run.encode = spreadOf(one.encode);
   run.one_core_cpu = spreadOf(one.cpu);
+  run.matching = spreadOf(one.matching);
+  run.matching_prior = spreadOf(one.matching_prior);
+  run.prior_same_chain_fraction =
+      one.matching_prior.empty() ? 0.0
+                                 : static_cast<double>(one.prior_same_chain) / static_cast<double>(one.matching_prior.size());
   const double cpu_total_us = std::accumulate(one.cpu.begin(), one.cpu.end(), 0.0);
   run.pairs_per_s = cpu_total_us > 0 ? 1e6 * static_cast<double>(one.cpu.size()) / cpu_total_us : 0.0;
   run.full_chain_fraction = tracked_steps > 0 ? static_cast<double>(full_chains) / static_cast<double>(tracked_steps) : 0.0;
@@ -503,12 +559,14 @@ Row pairRow(const std::string& label, const PairRun& r) {
            number(r.one_core.p50_us, 0), number(r.one_core.p99_us, 0), number(r.one_core_cpu.p99_us, 0),
            number(r.two_cores.p50_us, 0),
            number(r.two_cores.p99_us, 0), number(pairVsFloorP50(r), 2), number(pairVsFloorP99(r), 2),
-           number(r.pairs_per_s, 0), number(100.0 * r.full_chain_fraction, 1)}};
+           number(r.pairs_per_s, 0), number(100.0 * r.full_chain_fraction, 1), number(r.matching.p50_us, 1),
+           number(r.matching.p99_us, 1), number(r.matching_prior.p99_us, 1)}};
 }
 
 const std::vector<std::string> kPairHeader = {
     "pair", "blobs/img", "floor µs", "segment µs", "1 core p50", "1 core p99", "1 core CPU p99", "2 cores p50",
-    "2 cores p99", "p50 ÷ floor", "p99 ÷ floor", "pairs/s (1 core)", "full chain %"};
+    "2 cores p99", "p50 ÷ floor", "p99 ÷ floor", "pairs/s (1 core)", "full chain %",
+    "match CPU p50", "match CPU p99", "match + prior CPU p99"};
 
 std::string resolutionLabel(const PairRun& r) {
   return std::to_string(r.width_px) + " × " + std::to_string(r.height_px) + ", " +
@@ -523,6 +581,20 @@ std::string stagesLine(const PairRun& r) {
          " / " + number(r.filter.p99_us, 1) + ", toPose + encode " + number(r.encode.p50_us, 1) + " / " +
          number(r.encode.p99_us, 1) + ". Two cores: image 1 went to the worker in " +
          std::to_string(r.worker_pairs) + " pairs, was taken back in " + std::to_string(r.taken_back_pairs) + ".";
+}
+
+/// The clutter table's run with `spurious` blobs per image (nullptr without the tables).
+const PairRun* clutterRun(const PerfResult& r, int spurious) {
+  for (const PairRun& run : r.by_clutter) {
+    if (run.spurious_per_image == spurious) return &run;
+  }
+  return nullptr;
+}
+
+double matchingP99(const PerfResult& r, int spurious, bool with_prior) {
+  const PairRun* run = clutterRun(r, spurious);
+  if (run == nullptr) return std::numeric_limits<double>::quiet_NaN();
+  return with_prior ? run->matching_prior.p99_us : run->matching.p99_us;
 }
 
 std::string goalsLine(const PerfResult& r) {
@@ -540,7 +612,15 @@ std::string goalsLine(const PerfResult& r) {
       << mark(pairVsFloorP99(r.pair) <= g.pair_vs_floor_p99) << "); ≥ " << g.pairs_per_s_1280
       << " pairs/s at 1280 × 1024: " << number(r.pair.pairs_per_s, 0) << " ("
       << mark(r.pair.pairs_per_s >= g.pairs_per_s_1280) << "); ≥ " << g.pairs_per_s_640 << " at 640 × 480: "
-      << number(r.pair_640.pairs_per_s, 0) << " (" << mark(r.pair_640.pairs_per_s >= g.pairs_per_s_640) << ").";
+      << number(r.pair_640.pairs_per_s, 0) << " (" << mark(r.pair_640.pairs_per_s >= g.pairs_per_s_640) << ")";
+  if (!r.by_clutter.empty()) {
+    const double m50 = matchingP99(r, 50, false), m50_prior = matchingP99(r, 50, true), m200 = matchingP99(r, 200, false);
+    out << "; matching (candidates + chain, CPU p99) ≤ " << g.match50_p99_us << " µs at 50 spurious: " << number(m50, 1)
+        << " (" << mark(m50 <= g.match50_p99_us) << "), ≤ " << g.match50_prior_p99_us << " µs with the prior: "
+        << number(m50_prior, 1) << " (" << mark(m50_prior <= g.match50_prior_p99_us) << "), ≤ " << g.match200_p99_us
+        << " µs at 200: " << number(m200, 1) << " (" << mark(m200 <= g.match200_p99_us) << ")";
+  }
+  out << ".";
   return out.str();
 }
 
@@ -581,6 +661,10 @@ std::string jsonPair(const PairRun& r) {
       << ", \"segment_p50_us\": " << number(r.segment.p50_us, 2) << ", \"candidates_p50_us\": " << number(r.candidates.p50_us, 2)
       << ", \"match_p50_us\": " << number(r.match.p50_us, 2) << ", \"match_p99_us\": " << number(r.match.p99_us, 2)
       << ", \"filter_p50_us\": " << number(r.filter.p50_us, 2) << ", \"encode_p50_us\": " << number(r.encode.p50_us, 2)
+      << ", \"matching_p50_us\": " << number(r.matching.p50_us, 2) << ", \"matching_p99_us\": " << number(r.matching.p99_us, 2)
+      << ", \"matching_prior_p50_us\": " << number(r.matching_prior.p50_us, 2)
+      << ", \"matching_prior_p99_us\": " << number(r.matching_prior.p99_us, 2)
+      << ", \"prior_same_chain_fraction\": " << number(r.prior_same_chain_fraction, 4)
       << ", \"pairs_per_s\": " << number(r.pairs_per_s, 1) << "}";
   return out.str();
 }
@@ -691,6 +775,9 @@ std::string perfJson(const PerfResult& r, const std::string& machine) {
       << "  \"floor_hot_us\": " << number(c.floor_hot.p50_us, 2) << ",\n"
       << "  \"pairs_per_s_1280\": " << number(r.pair.pairs_per_s, 1) << ",\n"
       << "  \"pairs_per_s_640\": " << number(r.pair_640.pairs_per_s, 1) << ",\n"
+      << "  \"match50_p99_us\": " << number(matchingP99(r, 50, false), 2) << ",\n"
+      << "  \"match50_prior_p99_us\": " << number(matchingP99(r, 50, true), 2) << ",\n"
+      << "  \"match200_p99_us\": " << number(matchingP99(r, 200, false), 2) << ",\n"
       << "  \"pair\": " << jsonPair(r.pair) << ",\n"
       << "  \"pair_640\": " << jsonPair(r.pair_640) << ",\n"
       << "  \"by_resolution\": " << list(r.by_resolution) << ",\n"
@@ -698,7 +785,9 @@ std::string perfJson(const PerfResult& r, const std::string& machine) {
       << "  \"goals\": {\"segment_vs_floor\": " << g.segment_vs_floor << ", \"segment_speedup_vs_ccws\": "
       << g.speedup_vs_ccws << ", \"segment_speedup_vs_contours\": " << g.speedup_vs_contours
       << ", \"pair_vs_floor_p50\": " << g.pair_vs_floor_p50 << ", \"pair_vs_floor_p99\": " << g.pair_vs_floor_p99
-      << ", \"pairs_per_s_1280\": " << g.pairs_per_s_1280 << ", \"pairs_per_s_640\": " << g.pairs_per_s_640 << "}\n"
+      << ", \"pairs_per_s_1280\": " << g.pairs_per_s_1280 << ", \"pairs_per_s_640\": " << g.pairs_per_s_640
+      << ", \"match50_p99_us\": " << g.match50_p99_us << ", \"match50_prior_p99_us\": " << g.match50_prior_p99_us
+      << ", \"match200_p99_us\": " << g.match200_p99_us << "}\n"
       << "}\n";
   return out.str();
 }

@@ -58,6 +58,13 @@ struct PairRun {
   Spread floor_pair;
   /// One-core run, per stage: p50 / p99 (µs).
   Spread segment, candidates, match, filter, encode;
+  /// Matching alone on the one-core pairs' undistorted points, thread CPU time (µs): epipolar
+  /// candidates + chain matcher without a prior, and with the filter's predicted markers gating
+  /// the blobs by their reprojections before triangulation (findStereoCandidatesNearPrior).
+  /// The prior figures cover the pairs with a prediction.
+  Spread matching, matching_prior;
+  /// Of those pairs: the prior-gated chain is the same full chain as the pipeline's.
+  double prior_same_chain_fraction = 0.0;
   /// One core: pairs per second of the tracking thread's CPU time.
   double pairs_per_s = 0.0;
   std::int64_t worker_pairs = 0, taken_back_pairs = 0;
@@ -86,6 +93,9 @@ struct PerfGoals {
   double pair_vs_floor_p99 = 5.0;
   double pairs_per_s_1280 = 3000.0;
   double pairs_per_s_640 = 9000.0;
+  double match50_p99_us = 20.0;
+  double match50_prior_p99_us = 5.0;
+  double match200_p99_us = 100.0;
 };
 
 /// Throws InputError for bad options.

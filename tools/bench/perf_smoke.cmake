@@ -18,7 +18,8 @@ message(STATUS "${output}")
 file(READ "${OUT}/perf.json" json)
 foreach(key segment_vs_floor segment_speedup_vs_ccws segment_speedup_vs_contours pair_p50_us pair_p99_us
             pair_vs_floor_p50 pair_vs_floor_p99 pairs_per_s_1280 pairs_per_s_640 floor_us segment_us
-            ccws_us contours_us floor_pair_us llc_bytes ring_bytes)
+            ccws_us contours_us floor_pair_us llc_bytes ring_bytes match50_p99_us match50_prior_p99_us
+            match200_p99_us)
   string(JSON type ERROR_VARIABLE missing TYPE "${json}" ${key})
   if(missing)
     message(FATAL_ERROR "perf.json: ${key} missing: ${missing}")
@@ -39,7 +40,8 @@ foreach(table by_resolution by_clutter)
   endif()
   math(EXPR last "${rows} - 1")
   foreach(i RANGE ${last})
-    foreach(key one_core_p50_us two_cores_p99_us floor_pair_p50_us pairs_per_s blobs_per_image)
+    foreach(key one_core_p50_us two_cores_p99_us floor_pair_p50_us pairs_per_s blobs_per_image
+                matching_p50_us matching_p99_us)
       string(JSON type TYPE "${json}" ${table} ${i} ${key})
       if(NOT type STREQUAL "NUMBER")
         message(FATAL_ERROR "perf.json: ${table}[${i}].${key} is ${type}")
@@ -48,7 +50,7 @@ foreach(table by_resolution by_clutter)
   endforeach()
 endforeach()
 # The figures the issue names but this command does not measure must not appear as placeholders.
-foreach(key latency_p50_us match50_p99_us)
+foreach(key latency_p50_us)
   string(JSON value ERROR_VARIABLE missing GET "${json}" ${key})
   if(NOT missing)
     message(FATAL_ERROR "perf.json: ${key} present, but perf does not measure it")
