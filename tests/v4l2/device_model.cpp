@@ -129,7 +129,10 @@ struct V4l2DeviceModel::Device {
   std::uint32_t next_sequence = 0;
   std::vector<DeliveredFrame> delivered;
 
-  std::int64_t nextDueNs() const { return stream_start_ns + interval_ns * (stream_frames + 1); }
+  std::int64_t nextDueNs() const {
+    const bool paused = config.pause_after_frames >= 0 && stream_frames >= config.pause_after_frames;
+    return stream_start_ns + interval_ns * (stream_frames + 1) + (paused ? config.pause_ns : 0);
+  }
   std::uint32_t timestampFlags() const {
     return (config.monotonic_timestamps ? V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC
                                         : V4L2_BUF_FLAG_TIMESTAMP_UNKNOWN) |

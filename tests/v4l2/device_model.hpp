@@ -42,6 +42,10 @@ struct DeviceModelConfig {
   /// Before the frame with this delivery index, the sequence skips that many numbers (frames
   /// the "hardware" lost).
   std::map<std::int64_t, std::uint32_t> sequence_gaps;
+  /// A stall: once this many frames were delivered, the next one (and every later one) comes
+  /// pause_ns late; the sequence goes on without a gap, as a sensor that stopped does. -1: none.
+  std::int64_t pause_after_frames = -1;
+  std::int64_t pause_ns = 0;
   /// Delivery indices whose buffers come back with V4L2_BUF_FLAG_ERROR and half the bytes.
   std::set<std::int64_t> damaged_frames;
   /// V4L2_CID_EXPOSURE_ABSOLUTE, 100 µs units; without it the control does not exist.

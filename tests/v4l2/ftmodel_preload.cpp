@@ -3,7 +3,9 @@
 // everything else to libc. The model is configured from the environment:
 //   FTMODEL_WIDTH, FTMODEL_HEIGHT, FTMODEL_FORMAT (fourcc, e.g. YUYV), FTMODEL_INTERVAL_US,
 //   FTMODEL_LINE_PADDING, FTMODEL_GAP=<delivery index>:<frames lost>,
-//   FTMODEL_UNPLUG_AFTER=<frames> (unplugs once that many frames were delivered).
+//   FTMODEL_UNPLUG_AFTER=<frames> (unplugs once that many frames were delivered),
+//   FTMODEL_PAUSE=<device>:<frames>:<ms> (/dev/video-ftmodel<device> delivers nothing for <ms>
+//   once it delivered <frames> frames; the others run on).
 #include <dlfcn.h>
 #include <fcntl.h>
 #include <poll.h>
@@ -56,10 +58,22 @@ V4l2DeviceModel& model() {
         config.sequence_gaps[index] = static_cast<std::uint32_t>(std::strtol(rest + 1, nullptr, 10));
       }
     }
+    long paused_device = -1, pause_after = -1, pause_ms = 0;
+    if (const char* pause = std::getenv("FTMODEL_PAUSE"); pause != nullptr) {
+      char* rest = nullptr;
+      paused_device = std::strtol(pause, &rest, 10);
+      if (rest != nullptr && *rest == ':') pause_after = std::strtol(rest + 1, &rest, 10);
+      if (rest != nullptr && *rest == ':') pause_ms = std::strtol(rest + 1, nullptr, 10);
+    }
     // Never freed: descriptors may be closed by atexit handlers after static destructors ran.
     auto* created = new V4l2DeviceModel();
     for (int i = 0; i < kDeviceCount; ++i) {
-      created->addDevice(kPathPrefix + std::to_string(i), config);
+      DeviceModelConfig device = config;
+      if (i == paused_device) {
+        device.pause_after_frames = pause_after;
+        device.pause_ns = pause_ms * 1'000'000;
+      }
+      created->addDevice(kPathPrefix + std::to_string(i), device);
     }
     return created;
   }();

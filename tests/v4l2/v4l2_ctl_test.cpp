@@ -152,5 +152,32 @@ TEST(V4l2Ctl, ReportsTheModelsFormat) {
   std::filesystem::remove_all(dir);
 }
 
+// FTMODEL_PAUSE stalls one device: v4l2-ctl sees the frames after the pause one interval plus
+// the pause apart (the model's timestamps are its schedule, so the deltas are exact) with no
+// sequence gap, and the device that is not paused keeps its rate.
+TEST(V4l2Ctl, PausedDeviceDeliversThePauseLateWithoutASequenceGap) {
+  const auto dir = scratch("pause");
+  for (const char* device : {"0", "1"}) {
+    SCOPED_TRACE(std::string("/dev/video-ftmodel") + device);
+    const CtlRun run = runV4l2Ctl(dir, std::string("FTMODEL_INTERVAL_US=10000 FTMODEL_PAUSE=") + device + ":3:200",
+                                  "--verbose --stream-mmap=4 --stream-count=6 --stream-to=/dev/null");
+    ASSERT_EQ(run.exit_code, 0) << run.output;
+    std::vector<std::string> sequences, deltas;
+    const std::regex dqbuf(R"(cap dqbuf: \d+ seq:\s+(\d+))"), delta(R"(delta: ([0-9.]+) ms)");
+    for (auto it = std::sregex_iterator(run.output.begin(), run.output.end(), dqbuf);
+         it != std::sregex_iterator(); ++it)
+      sequences.push_back((*it)[1]);
+    for (auto it = std::sregex_iterator(run.output.begin(), run.output.end(), delta);
+         it != std::sregex_iterator(); ++it)
+      deltas.push_back((*it)[1]);
+    EXPECT_EQ(sequences, (std::vector<std::string>{"0", "1", "2", "3", "4", "5"})) << run.output;
+    // runV4l2Ctl streams /dev/video-ftmodel0: only FTMODEL_PAUSE=0 pauses what it reads.
+    const std::vector<std::string> paused{"10.000", "10.000", "210.000", "10.000", "10.000"};
+    const std::vector<std::string> steady{"10.000", "10.000", "10.000", "10.000", "10.000"};
+    EXPECT_EQ(deltas, device[0] == '0' ? paused : steady) << run.output;
+  }
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace fingertrack
