@@ -551,7 +551,7 @@ int main(int argc, char** argv) {
     std::vector<BallCapture> ball_captures = loadBallCaptures(balls);
     const BallLayout live_glove_layout = glove_live ? gloveLayout(loadGlove(balls.glove_path)) : BallLayout{};
     if (!table_files.empty() || table_live)
-      if (calibration_path.empty() && options.baseline_m <= 0.0 && ball_captures.empty())
+      if (calibration_path.empty() && options.baseline_m <= 0.0 && ball_captures.empty() && !glove_live)
         throw InputError("command line", "--baseline-m", "",
                          "is required for the table frame (it is placed in metres), or a glove or wand capture");
     Rig rig;
