@@ -4,7 +4,8 @@ set(FT_TEST_TMPDIR "${CMAKE_BINARY_DIR}/test-tmp")
 file(MAKE_DIRECTORY "${FT_TEST_TMPDIR}")
 
 # The test binaries whose code runs several threads of the project's own: the `tsan` preset
-# builds exactly these and runs their tests (label `threads`) under ThreadSanitizer.
+# builds exactly these and runs their tests (label `threads`) under ThreadSanitizer, with the
+# suppressions of tests/tsan.supp (the preset sets TSAN_OPTIONS).
 set(FT_THREADED_TESTS capture_test publish_test daemon_test sources_test vision_pair_segmenter_test)
 add_custom_target(threaded_tests)
 
@@ -15,15 +16,16 @@ function(ft_add_test name)
   target_link_libraries(${name} PRIVATE ${arg_DEPS} GTest::gtest GTest::gtest_main ft_warnings)
   target_compile_definitions(${name} PRIVATE
     FT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" FT_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
-  set(labels unit)
+  # One label each (a list would need escaping through gtest_discover_tests): `threads` or `unit`.
+  set(label unit)
   if(name IN_LIST FT_THREADED_TESTS)
-    list(APPEND labels threads)
+    set(label threads)
     add_dependencies(threaded_tests ${name})
   endif()
   # Temporary files of the tests stay inside the build tree, not in the machine's /tmp.
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES TIMEOUT 600 LABELS "${labels}"
-               ENVIRONMENT "TMPDIR=${FT_TEST_TMPDIR};TSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan.supp halt_on_error=1 second_deadlock_stack=1")
+    PROPERTIES TIMEOUT 600 LABELS ${label}
+               ENVIRONMENT "TMPDIR=${FT_TEST_TMPDIR}")
 endfunction()
 
 add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}

@@ -122,64 +122,64 @@ struct Outputs {
   std::string markdown;
 };
 
-int runAccuracyCommand(const std::vector<std::string>& names, int frames, int nees_runs, const Outputs& out) {
+/// What one benchmark contributes: its JSON object and its sections of docs/benchmarks.md.
+struct BenchReport {
+  std::string key;
+  std::string json;
+  std::vector<bench::DocSection> sections;
+};
+
+BenchReport accuracyReport(const std::vector<std::string>& names, int frames, int nees_runs,
+                           const std::string& machine) {
   const AccuracyReport report = runAccuracyRuns(names, frames, nees_runs);
-  const std::string machine = machineDescription();
-  if (!out.json.empty()) writeFile(out.json, evaluation::accuracyJson(report.results, machine));
-  if (!out.markdown.empty()) bench::writeBenchmarksDoc(out.markdown, machine, accuracySections(report));
-  return 0;
+  return {"accuracy", evaluation::accuracyJson(report.results, machine), accuracySections(report)};
 }
 
-int runLatencyCommand(const bench::LatencyOptions& options, const Outputs& out) {
+BenchReport latencyReport(const bench::LatencyOptions& options, const std::string& machine) {
   const bench::LatencyResult result = runLatencyRun(options);
-  const std::string machine = machineDescription();
-  if (!out.json.empty()) writeFile(out.json, bench::latencyJson(result, machine));
-  if (!out.markdown.empty()) bench::writeBenchmarksDoc(out.markdown, machine, {latencySection(result)});
-  return 0;
+  return {"latency", bench::latencyJson(result, machine), {latencySection(result)}};
 }
 
-int runAllCommand(const std::vector<std::string>& names, int frames, int nees_runs,
-                  const bench::LatencyOptions& options, const Outputs& out) {
-  const AccuracyReport report = runAccuracyRuns(names, frames, nees_runs);
-  std::cout << "\n";
-  const bench::LatencyResult latency = runLatencyRun(options);
-  const std::string machine = machineDescription();
-  if (!out.json.empty())
-    writeFile(out.json, "{\n\"accuracy\": " + evaluation::accuracyJson(report.results, machine) +
-                            ",\n\"latency\": " + bench::latencyJson(latency, machine) + "}\n");
-  if (!out.markdown.empty()) {
-    std::vector<bench::DocSection> sections = accuracySections(report);
-    sections.push_back(latencySection(latency));
-    bench::writeBenchmarksDoc(out.markdown, machine, sections);
-  }
-  return 0;
-}
-
-int runPerfCommand(const bench::PerfOptions& options, const Outputs& out) {
+BenchReport perfReport(const bench::PerfOptions& options, const std::string& machine) {
   const bench::PerfResult result = bench::runPerf(options);
   std::cout << bench::perfTable(result);
-  const std::string machine = machineDescription();
-  if (!out.json.empty()) writeFile(out.json, bench::perfJson(result, machine));
-  if (!out.markdown.empty())
-    bench::writeBenchmarksDoc(out.markdown, machine, {{"Performance (issue 7)", bench::perfMarkdown(result)}});
-  return 0;
+  return {"perf", bench::perfJson(result, machine), {{"Performance (issue 7)", bench::perfMarkdown(result)}}};
 }
 
-int runCalibrationCommand(const bench::CalibrationBenchOptions& options, const Outputs& out) {
+BenchReport calibrationReport(const bench::CalibrationBenchOptions& options, const std::string& machine) {
   const std::vector<bench::CalibrationBenchRun> runs = bench::runCalibrationBench(options);
   std::cout << bench::calibrationTable(runs);
-  const std::string machine = machineDescription();
-  if (!out.json.empty()) writeFile(out.json, bench::calibrationJson(runs, machine));
-  if (!out.markdown.empty())
-    bench::writeBenchmarksDoc(out.markdown, machine, {{"Calibration (issue 5)", bench::calibrationMarkdown(runs)}});
-  return 0;
+  return {"calibration", bench::calibrationJson(runs, machine),
+          {{"Calibration (issue 5)", bench::calibrationMarkdown(runs)}}};
 }
 
-int runRigCommand(const bench::RigBenchOptions& options, const Outputs& out) {
+BenchReport rigReport(const bench::RigBenchOptions& options, const std::string& machine) {
   const bench::RigBenchResult result = bench::runRigBench(options);
-  std::cout << bench::rigBenchTable(result);
-  if (!out.json.empty()) writeFile(out.json, bench::rigBenchJson(result, machineDescription()));
-  return 0;
+  const std::string table = bench::rigBenchTable(result);
+  std::cout << table;
+  return {"rig", bench::rigBenchJson(result, machine),
+          {{"Virtual GigE Vision rig (issue 6)",
+            "`fingertrack-sim serve`'s cameras served in process to the daemon on `aravis:…` in a\n"
+            "private network namespace (docs/virtual_rig.md defines every figure).\n\n```\n" + table + "```\n"}}};
+}
+
+/// One report is written as it is; several as one JSON object keyed by benchmark.
+void writeReports(const std::vector<BenchReport>& reports, const std::string& machine, const Outputs& out) {
+  if (!out.json.empty()) {
+    std::string json = reports.size() == 1 ? reports.front().json : "{\n";
+    if (reports.size() > 1) {
+      for (std::size_t i = 0; i < reports.size(); ++i)
+        json += (i == 0 ? "\"" : ",\n\"") + reports[i].key + "\": " + reports[i].json;
+      json += "}\n";
+    }
+    writeFile(out.json, json);
+  }
+  if (!out.markdown.empty()) {
+    std::vector<bench::DocSection> sections;
+    for (const BenchReport& report : reports)
+      sections.insert(sections.end(), report.sections.begin(), report.sections.end());
+    bench::writeBenchmarksDoc(out.markdown, machine, sections);
+  }
 }
 
 }  // namespace
@@ -196,7 +196,8 @@ int main(int argc, char** argv) {
   CLI::App* accuracy = app.add_subcommand("accuracy", "reconstruction accuracy per scenario (default)");
   CLI::App* latency = app.add_subcommand(
       "latency", "the daemon in real time on pre-rendered frames: pair complete -> lcm_publish returned");
-  CLI::App* all = app.add_subcommand("all", "accuracy, then latency (what docs/benchmarks.md holds)");
+  CLI::App* all = app.add_subcommand(
+      "all", "accuracy, latency, calibration, perf and rig in turn: what docs/benchmarks.md holds");
   CLI::App* calibration = app.add_subcommand(
       "calibration", "stereo self-calibration on simulated waves with glove and wand captures (issue 5)");
   bench::CalibrationBenchOptions calibration_options;
@@ -234,7 +235,9 @@ int main(int argc, char** argv) {
   rig->add_option("--seconds", rig_options.seconds, "length of the daemon run, s")->capture_default_str();
   rig->add_option("--packet-loss", rig_options.rig.packet_loss, "share of GVSP packets dropped")->capture_default_str();
   rig->add_option("--packet-size", rig_options.rig.packet_size_bytes, "GevSCPSPacketSize, bytes")->capture_default_str();
-  rig->add_flag("--realtime", rig_options.rig.realtime_serving, "the cameras' serving threads run SCHED_FIFO");
+  for (CLI::App* command : {rig, all})
+    command->add_flag(command == all ? "--rig-realtime" : "--realtime", rig_options.rig.realtime_serving,
+                      "the virtual cameras' serving threads run SCHED_FIFO");
   for (CLI::App* command : {static_cast<CLI::App*>(&app), accuracy, latency, all}) {
     command->add_option("--json", out.json, "write the results as JSON to this file");
     command->add_option("--markdown", out.markdown,
@@ -284,12 +287,27 @@ int main(int argc, char** argv) {
     return 1;
   }
   try {
-    if (rig->parsed()) return runRigCommand(rig_options, out);
-    if (perf->parsed()) return runPerfCommand(perf_options, out);
-    if (calibration->parsed()) return runCalibrationCommand(calibration_options, out);
-    if (latency->parsed()) return runLatencyCommand(latency_options, out);
-    if (all->parsed()) return runAllCommand(names, frames, nees_runs, latency_options, out);
-    return runAccuracyCommand(names, frames, nees_runs, out);
+    const std::string machine = machineDescription();
+    std::vector<BenchReport> reports;
+    if (rig->parsed()) {
+      reports.push_back(rigReport(rig_options, machine));
+    } else if (perf->parsed()) {
+      reports.push_back(perfReport(perf_options, machine));
+    } else if (calibration->parsed()) {
+      reports.push_back(calibrationReport(calibration_options, machine));
+    } else if (latency->parsed()) {
+      reports.push_back(latencyReport(latency_options, machine));
+    } else if (all->parsed()) {
+      reports.push_back(accuracyReport(names, frames, nees_runs, machine));
+      reports.push_back(latencyReport(latency_options, machine));
+      reports.push_back(calibrationReport(calibration_options, machine));
+      reports.push_back(perfReport(perf_options, machine));
+      reports.push_back(rigReport(rig_options, machine));
+    } else {
+      reports.push_back(accuracyReport(names, frames, nees_runs, machine));
+    }
+    writeReports(reports, machine, out);
+    return 0;
   } catch (const InputError& e) {
     std::cerr << "fingertrack-bench: " << e.what() << "\n";
     return kExitBadInput;
