@@ -30,7 +30,7 @@ while(targets)
     set(work ${CMAKE_CURRENT_BINARY_DIR}/corpus_${name})
     file(MAKE_DIRECTORY ${work})
     add_test(NAME fuzz.${name}
-      COMMAND ${target} -max_total_time=${FT_FUZZ_SECONDS} -timeout=10 -rss_limit_mb=2048
+      COMMAND ${target} -seed=1 -max_total_time=${FT_FUZZ_SECONDS} -timeout=10 -rss_limit_mb=2048
               -print_final_stats=1 -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/crash_${name}_
               ${work} ${corpus})
     set_tests_properties(fuzz.${name} PROPERTIES LABELS fuzz TIMEOUT 600
