@@ -232,6 +232,20 @@ CASES = [
     dict(id="cli_sim_scenario", what="fingertrack-sim render --scenario juggle", tool="fingertrack-sim",
          args=["render", "--scenario", "juggle", "--frames", "2", "--out", "{dir}/r"],
          expect=["scenario", "juggle", "must be one of"], absent=["r"]),
+    dict(id="cli_chess_square", what="fingertrack-chess --square-size 0", tool="fingertrack-chess",
+         args=["--square-size", "0", "--seconds", "1"], expect=["--square-size", "0", "must be in"], absent=[]),
+    dict(id="cli_view_select", what="fingertrack-view --select x", tool="fingertrack-view",
+         args=["--select", "x", "--seconds", "1", "--screenshot", "{dir}/shot.png"],
+         expect=["--select", "x", "CAMERA:BLOB"], absent=["shot.png"]),
+    dict(id="cli_wand_length", what="a wand of length 0", tool="fingertrack-calibrate",
+         files={"p.csv": "t_ns,u0,v0,u1,v1\n"},
+         args=["--points", "{dir}/p.csv", "--image-size", "1280x1024", "--wand-capture", "blobs:{dir}/w.lcmlog",
+               "--wand-length-m", "0", "--out", "{dir}/cal.yaml"],
+         expect=["--wand-length-m", "0", "> 0"], absent=["cal.yaml"]),
+    dict(id="cli_fit_glove_alone", what="--fit-glove without a calibration", tool="fingertrack-calibrate",
+         args=["--fit-glove", "{dir}/g.yaml", "--glove-capture", "blobs:{dir}/a.lcmlog",
+               "--pivot-capture", "blobs:{dir}/b.lcmlog"],
+         expect=["--calibration", "is required with --fit-glove"], absent=["g.yaml"]),
     dict(id="cli_bench_frames", what="fingertrack-bench accuracy --frames -3", tool="fingertrack-bench",
          args=["accuracy", "--frames", "-3"], expect=["--frames", "-3"], absent=[]),
 ]
@@ -241,6 +255,8 @@ TOOLS = {
     "fingertrack-calibrate": "calibrate/fingertrack-calibrate",
     "fingertrack-sim": "sim/fingertrack-sim",
     "fingertrack-bench": "bench/fingertrack-bench",
+    "fingertrack-chess": "chess/fingertrack-chess",
+    "fingertrack-view": "view/fingertrack-view",
 }
 
 
