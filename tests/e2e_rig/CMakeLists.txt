@@ -17,5 +17,7 @@ add_test(NAME e2e_rig_udpm
                  $<TARGET_FILE:fingertrack-sim> $<TARGET_FILE:fingertrackd> $<TARGET_FILE:e2e_rig_reference>
                  ${FT_PYENV_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/e2e_rig.py ${FT_LCM_PYTHON_DIR}
                  ${e2e_rig_chess} ${e2e_rig_plan} ${FT_TEST_TMPDIR})
-set_tests_properties(e2e_rig_udpm PROPERTIES
+# Two cameras served in real time at 100 fps need the machine's cores as a real rig has its own:
+# alone, not beside another test (under ctest -j2 the pairing collapsed once).
+set_tests_properties(e2e_rig_udpm PROPERTIES RUN_SERIAL TRUE
   FIXTURES_REQUIRED ft_pyenv TIMEOUT 300 ENVIRONMENT "TMPDIR=${FT_TEST_TMPDIR}")

@@ -79,8 +79,11 @@ def check(out_path, truth_path, reference_rmse_mm, min_tracking, lossy):
             error_sq += sum((a - b) ** 2 for a, b in zip(tip, truth[index]))
             tracked += 1
     rmse_mm = 1e3 * math.sqrt(error_sq / tracked) if tracked else math.inf
-    if not poses or tracked < min_tracking * len(poses):
-        failures.append("%d of %d poses TRACKING, fewer than %.0f %%" % (tracked, len(poses), 100 * min_tracking))
+    # One pose per pair the daemon made; the poses it adds while a camera stalls are predicting
+    # by design (docs/fingertrackd.md), so the share TRACKING is over the pairs.
+    paired = pairs[0] if pairs is not None else len(poses)
+    if not poses or tracked < min_tracking * paired:
+        failures.append("%d of %d pairs TRACKING, fewer than %.0f %%" % (tracked, paired, 100 * min_tracking))
     indices = [sequence - 1 for sequence, _, _ in poses]
     gap = max((b - a for a, b in zip(indices, indices[1:])), default=0)
     if gap > MAX_POSE_GAP_FRAMES:
