@@ -155,9 +155,7 @@ ScenarioSpec scenarioByName(const std::string& name) {
     s.sweep_min_height = 0.02;
     return s;
   }
-  std::string names;
-  for (const std::string& n : scenarioNames()) names += (names.empty() ? "" : ", ") + n;
-  throw InputError("scenario", "name", name, "must be one of " + names);
+  throw InputError("scenario", "name", name, "must be one of " + joinWithCommas(scenarioNames()));
 }
 
 Vec3 chessSquareCentre(const ChessSquare& square) {
