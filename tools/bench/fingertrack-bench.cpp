@@ -11,6 +11,7 @@
 #include <CLI/CLI.hpp>
 
 #include "fingertrack/core/input_error.hpp"
+#include "fingertrack/core/validation.hpp"
 #include "benchmarks_doc.hpp"
 #include "fingertrack/daemon/private_netns.hpp"
 #include "fingertrack/evaluation/accuracy.hpp"
@@ -64,9 +65,9 @@ AccuracyReport runAccuracyRuns(const std::vector<std::string>& names, int frames
   for (const std::string& name : names) {
     const bool known = std::any_of(runs.begin(), runs.end(), [&](const auto& r) { return r.name == name; });
     if (!known) {
-      std::string all;
-      for (const auto& run : evaluation::defaultAccuracyRuns()) all += (all.empty() ? "" : ", ") + run.name;
-      throw InputError("command line", "--scenario", name, "must be one of " + all);
+      std::vector<std::string> all;
+      for (const auto& run : evaluation::defaultAccuracyRuns()) all.push_back(run.name);
+      throw InputError("command line", "--scenario", name, "must be one of " + joinWithCommas(all));
     }
   }
   AccuracyReport report;
