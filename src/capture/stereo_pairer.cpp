@@ -5,6 +5,10 @@
 
 namespace fingertrack {
 
+const char* toString(PairClock clock) {
+  return clock == PairClock::kDevice ? "device" : "host";
+}
+
 Violations StereoPairerOptions::validate() const {
   Checks checks;
   checks.require(camera_count >= 2 && camera_count <= kMaxCameras, "camera_count",
@@ -26,6 +30,7 @@ Violations StereoPairerOptions::validate() const {
   checks.require(desync_skew_fraction > 0.0 && desync_skew_fraction <= 1.0,
                  "desync_skew_fraction", formatValue(desync_skew_fraction), "must be in (0, 1]");
   checks.inRange("min_paired_fraction", min_paired_fraction, 0.0, 1.0);
+  checks.atLeast("slip_confirm_sets", slip_confirm_sets, 1);
   return checks.take();
 }
 
@@ -55,6 +60,10 @@ TimeNs StereoPairer::toleranceNs() const {
   return options_.max_tolerance_ns;
 }
 
+TimeNs StereoPairer::pairTime(const CameraFrame& frame) const noexcept {
+  return options_.pair_clock == PairClock::kDevice ? frame.device_t_ns : frame.t_ns;
+}
+
 void StereoPairer::dropFront(CameraIndex camera) {
   pool_.release(pending_[static_cast<size_t>(camera)].popFront());
   ++status_.dropped[static_cast<size_t>(camera)];
@@ -62,11 +71,12 @@ void StereoPairer::dropFront(CameraIndex camera) {
 
 void StereoPairer::updatePeriod(const CameraFrame& frame) {
   const auto c = static_cast<size_t>(frame.camera);
-  if (options_.frame_period_ns == 0 && has_last_[c] && frame.t_ns > last_t_[c]) {
+  const TimeNs t = pairTime(frame);
+  if (options_.frame_period_ns == 0 && has_last_[c] && t > last_t_[c]) {
     // Per sequence step, so that frames lost in between do not look like a slower camera; a
     // source without sequence numbers counts every frame as one step.
     const std::int64_t steps = std::max<std::int64_t>(frame.sequence - last_sequence_[c], 1);
-    intervals_[static_cast<size_t>(interval_next_)] = (frame.t_ns - last_t_[c]) / steps;
+    intervals_[static_cast<size_t>(interval_next_)] = (t - last_t_[c]) / steps;
     interval_next_ = (interval_next_ + 1) % kPeriodSamples;
     interval_count_ = std::min(interval_count_ + 1, kPeriodSamples);
     std::array<TimeNs, kPeriodSamples> sorted = intervals_;
@@ -77,7 +87,7 @@ void StereoPairer::updatePeriod(const CameraFrame& frame) {
     status_.tolerance_ns = toleranceNs();
   }
   has_last_[c] = true;
-  last_t_[c] = frame.t_ns;
+  last_t_[c] = t;
   last_sequence_[c] = frame.sequence;
 }
 
@@ -87,7 +97,7 @@ void StereoPairer::measureSkew(const CameraFrame& frame) {
   // Camera 0's latest frame may be the partner, the one before or the one after it; folding the
   // offset into ±½ period measures the phase between the cameras either way.
   const double period = static_cast<double>(period_ns_);
-  double offset = std::remainder(static_cast<double>(frame.t_ns - last_t_[0]), period);
+  double offset = std::remainder(static_cast<double>(pairTime(frame) - last_t_[0]), period);
   if (offset >= period / 2) offset -= period;
   window_offset_sum_[c] += offset;
   ++window_offset_count_[c];
@@ -115,7 +125,45 @@ void StereoPairer::finishWindowIfDue() {
   window_sets_ = 0;
 }
 
-void StereoPairer::emit(FrameSet& completed) {
+bool StereoPairer::sequencesAgree(const FrameSet& set) {
+  const int n = set.camera_count;
+  const std::int64_t sequence0 = set.frames[0]->sequence;
+  if (!have_offsets_) {
+    for (int c = 1; c < n; ++c)
+      sequence_offset_[static_cast<size_t>(c)] = set.frames[static_cast<size_t>(c)]->sequence - sequence0;
+    have_offsets_ = true;
+    return true;
+  }
+  bool same = true, same_as_candidate = candidate_sets_ > 0;
+  for (int c = 1; c < n; ++c) {
+    const auto i = static_cast<size_t>(c);
+    const std::int64_t offset = set.frames[i]->sequence - sequence0;
+    same = same && offset == sequence_offset_[i];
+    same_as_candidate = same_as_candidate && offset == candidate_offset_[i];
+  }
+  if (same) {
+    candidate_sets_ = 0;
+    return true;
+  }
+  if (candidate_sets_ == 0) {
+    // A new slip: counted once per camera whose offset moved, however long it takes to confirm.
+    for (int c = 1; c < n; ++c) {
+      const auto i = static_cast<size_t>(c);
+      candidate_offset_[i] = set.frames[i]->sequence - sequence0;
+      if (candidate_offset_[i] != sequence_offset_[i]) ++status_.slips[i];
+    }
+  } else if (!same_as_candidate) {
+    for (int c = 1; c < n; ++c)
+      candidate_offset_[static_cast<size_t>(c)] = set.frames[static_cast<size_t>(c)]->sequence - sequence0;
+    candidate_sets_ = 0;
+  }
+  if (++candidate_sets_ < options_.slip_confirm_sets) return false;
+  sequence_offset_ = candidate_offset_;
+  candidate_sets_ = 0;
+  return true;
+}
+
+bool StereoPairer::emit(FrameSet& completed) {
   const int n = options_.camera_count;
   completed.camera_count = n;
   const TimeNs t0 = pending_[0].front()->t_ns;
@@ -133,8 +181,14 @@ void StereoPairer::emit(FrameSet& completed) {
   completed.t_ns = t0 + sum_offsets / n;
   completed.skew_ns = latest - earliest;
   completed.arrival_t_ns = arrival;
+  if (!sequencesAgree(completed)) {
+    ++status_.held_back;
+    for (int c = 0; c < n; ++c) pool_.release(completed.frames[static_cast<size_t>(c)]);
+    return false;
+  }
   completed.index = status_.sets++;
   ++window_sets_;
+  return true;
 }
 
 bool StereoPairer::push(CameraFrame* frame, FrameSet& completed) noexcept {
@@ -146,17 +200,29 @@ bool StereoPairer::push(CameraFrame* frame, FrameSet& completed) noexcept {
     pool_.release(frame);
     return false;
   }
+  if (options_.pair_clock == PairClock::kDevice && frame->device_t_ns == kNoDeviceTime) {
+    ++status_.no_device_time;
+    pool_.release(frame);
+    return false;
+  }
   const CameraIndex camera = frame->camera;
-  Pending& mine = pending_[static_cast<size_t>(camera)];
-  ++status_.frames[static_cast<size_t>(camera)];
+  const auto mine_index = static_cast<size_t>(camera);
+  Pending& mine = pending_[mine_index];
+  ++status_.frames[mine_index];
   ++window_frames_;
-  updatePeriod(*frame);
-  measureSkew(*frame);
+  const TimeNs t = pairTime(*frame);
+  if (has_last_[mine_index] && period_ns_ > 0 && t > last_t_[mine_index]) {
+    const std::int64_t steps = std::max<std::int64_t>(frame->sequence - last_sequence_[mine_index], 1);
+    if (t - last_t_[mine_index] > (steps + kMaxLeapPeriods) * period_ns_) ++status_.time_jumps[mine_index];
+  }
   // Pairing relies on each camera's times increasing; after a jump back (a clock re-mapped)
   // the waiting frames belong to another timeline.
-  if (mine.size > 0 && mine.back()->t_ns >= frame->t_ns) {
+  if (has_last_[mine_index] && t <= last_t_[mine_index]) {
+    ++status_.time_jumps[mine_index];
     while (mine.size > 0) dropFront(camera);
   }
+  updatePeriod(*frame);
+  measureSkew(*frame);
   if (mine.size == options_.pending_per_camera) dropFront(camera);
   mine.pushBack(frame);
 
@@ -172,17 +238,16 @@ bool StereoPairer::push(CameraFrame* frame, FrameSet& completed) noexcept {
         all_waiting = false;
         break;
       }
-      const TimeNs t = queue.front()->t_ns;
-      if (c == 0 || t < earliest) {
-        earliest = t;
+      const TimeNs front_t = pairTime(*queue.front());
+      if (c == 0 || front_t < earliest) {
+        earliest = front_t;
         oldest = c;
       }
-      if (c == 0 || t > latest) latest = t;
+      if (c == 0 || front_t > latest) latest = front_t;
     }
     if (!all_waiting) break;
     if (latest - earliest <= tolerance) {
-      emit(completed);
-      emitted = true;
+      emitted = emit(completed);
     } else {
       // The camera with the latest front frame only delivers later frames from now on, so the
       // oldest front frame is out of everyone's reach.

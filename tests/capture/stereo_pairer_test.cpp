@@ -37,8 +37,12 @@ namespace {
 
 struct Event {
   CameraIndex camera = 0;
+  /// The truth: the exposure instant k.
   std::int64_t frame = 0;
+  /// What the camera numbers it (frame, unless it slipped).
+  std::int64_t sequence = 0;
   TimeNs t_ns = 0;
+  std::int64_t device_t_ns = kNoDeviceTime;
   TimeNs arrival_ns = 0;
 };
 
@@ -53,6 +57,13 @@ struct RigSim {
   /// Arrival = t + 1..max_delay (so arrivals interleave across cameras).
   TimeNs max_delay_ns = 12'000'000;
   unsigned seed = 3;
+  /// With a shared device clock every frame carries its exact exposure instant as device_t_ns,
+  /// while t_ns (the host mapping) is off by the camera's own bias.
+  bool shared_device_clock = false;
+  std::vector<TimeNs> host_bias_ns{0, 0};
+  /// Per camera, the frame from which its numbering runs one behind (a silently skipped
+  /// frame: the counter did not advance); -1: never.
+  std::vector<std::int64_t> sequence_slip_at{-1, -1};
 
   /// All frames 0..count-1 of all cameras, in arrival order.
   std::vector<Event> events(std::int64_t count) const {
@@ -64,8 +75,12 @@ struct RigSim {
       for (int c = 0; c < cameras; ++c) {
         const TimeNs t = 1'000'000'000 + k * period_ns + offset_ns[static_cast<size_t>(c)] + jitter(rng);
         const TimeNs arrival = t + delay(rng);
-        if (missing[static_cast<size_t>(c)].count(k)) continue;
-        out.push_back({c, k, t, arrival});
+        const auto i = static_cast<size_t>(c);
+        if (missing[i].count(k)) continue;
+        const std::int64_t slip_at = sequence_slip_at[i];
+        const std::int64_t sequence = slip_at >= 0 && k >= slip_at ? k - 1 : k;
+        const std::int64_t device_t = shared_device_clock ? 1'000'000'000 + k * period_ns : kNoDeviceTime;
+        out.push_back({c, k, sequence, t + host_bias_ns[i], device_t, arrival});
       }
     }
     // Per camera the arrival order is the exposure order (one stream), across cameras it mixes.
@@ -85,11 +100,39 @@ struct Result {
   std::int64_t mispaired = 0;
 };
 
+/// The truth of each frame in flight, by the pool's (fixed) frame addresses: a fixed table, so
+/// that checking allocates nothing.
+class TruthTable {
+ public:
+  void set(const CameraFrame* frame, std::int64_t k) {
+    for (Entry& e : entries_) {
+      if (e.frame == frame || e.frame == nullptr) {
+        e = {frame, k};
+        return;
+      }
+    }
+    ADD_FAILURE() << "truth table full";
+  }
+  std::int64_t get(const CameraFrame* frame) const {
+    for (const Entry& e : entries_)
+      if (e.frame == frame) return e.k;
+    return -1;
+  }
+
+ private:
+  struct Entry {
+    const CameraFrame* frame = nullptr;
+    std::int64_t k = 0;
+  };
+  std::array<Entry, 64> entries_{};
+};
+
 /// Pushes the events through the pairer; every completed set is checked against the frame
 /// numbers and released at once, as the tracking thread would.
 Result runPairer(const std::vector<Event>& events, FramePool& pool, StereoPairer& pairer) {
   Result result;
   FrameSet set;
+  static TruthTable truth;
   for (const Event& e : events) {
     CameraFrame* frame = pool.acquire();
     if (frame == nullptr) {
@@ -97,14 +140,16 @@ Result runPairer(const std::vector<Event>& events, FramePool& pool, StereoPairer
       return result;
     }
     frame->camera = e.camera;
-    frame->sequence = e.frame;
+    frame->sequence = e.sequence;
     frame->t_ns = e.t_ns;
+    frame->device_t_ns = e.device_t_ns;
     frame->arrival_t_ns = e.arrival_ns;
+    truth.set(frame, e.frame);
     if (pairer.push(frame, set)) {
       ++result.sets;
-      const std::int64_t k = set.frames[0]->sequence;
+      const std::int64_t k = truth.get(set.frames[0]);
       for (int c = 0; c < set.camera_count; ++c) {
-        if (set.frames[static_cast<size_t>(c)]->sequence != k ||
+        if (truth.get(set.frames[static_cast<size_t>(c)]) != k ||
             set.frames[static_cast<size_t>(c)]->camera != c) {
           ++result.mispaired;
         }
@@ -230,6 +275,105 @@ TEST(StereoPairer, TimeGoingBackDropsTheCamerasWaitingFrames) {
   ASSERT_TRUE(pairer.push(partner, set));
   EXPECT_EQ(set.frames[0]->t_ns, 50'000'000);
   pool.release(set);
+  EXPECT_EQ(pool.available(), pool.capacity());
+}
+
+// Cameras on different links map to the host clock with different latency biases; with a shared
+// device clock (PTP, the virtual rig) pairing by device time is exact whatever the bias.
+TEST(StereoPairer, DeviceClockPairsWhereHostMappingsDisagree) {
+  RigSim rig;
+  rig.period_ns = 10'000'000;
+  rig.max_delay_ns = 4'000'000;
+  rig.shared_device_clock = true;
+  rig.host_bias_ns = {0, 3'000'000};  // beyond the 2 ms tolerance
+  rig.missing = {{7}, {30, 31}};
+  const auto events = rig.events(300);
+  for (const PairClock clock : {PairClock::kHost, PairClock::kDevice}) {
+    FramePool pool(32);
+    StereoPairerOptions options;
+    options.pair_clock = clock;
+    StereoPairer pairer(pool, options);
+    const Result result = runPairer(events, pool, pairer);
+    pairer.flush();
+    EXPECT_EQ(result.mispaired, 0) << toString(clock);
+    if (clock == PairClock::kDevice) {
+      EXPECT_EQ(result.sets, 300 - 3);
+      EXPECT_NEAR(static_cast<double>(pairer.status().skew_ns[1]), 0.0, 1.0);
+    } else {
+      EXPECT_EQ(result.sets, 0) << "the host mappings are 3 ms apart";
+    }
+    EXPECT_EQ(pool.available(), pool.capacity());
+  }
+}
+
+TEST(StereoPairer, DeviceClockRefusesFramesWithoutADeviceTime) {
+  RigSim rig;
+  const auto events = rig.events(20);  // no device clock
+  FramePool pool(8);
+  StereoPairerOptions options;
+  options.pair_clock = PairClock::kDevice;
+  StereoPairer pairer(pool, options);
+  EXPECT_EQ(runPairer(events, pool, pairer).sets, 0);
+  EXPECT_EQ(pairer.status().no_device_time, 40);
+  EXPECT_EQ(pool.available(), pool.capacity());
+}
+
+// Camera 1 skips a frame without its counter advancing: from frame 50 on its sequence runs one
+// behind while its times stay right. The first set after the slip reveals it (within one
+// period of the slipped frame), is held back, and the next set confirms the new offset; every
+// set that goes out pairs the same exposure.
+TEST(StereoPairer, ASequenceSlipIsDetectedAtOnceAndNoSetPairsWrongly) {
+  RigSim rig;
+  rig.period_ns = 10'000'000;
+  rig.max_delay_ns = 4'000'000;
+  rig.sequence_slip_at = {-1, 50};
+  FramePool pool(32);
+  StereoPairer pairer(pool);
+  std::vector<Event> events = rig.events(200);
+  const auto slip = std::find_if(events.begin(), events.end(),
+                                 [](const Event& e) { return e.camera == 1 && e.frame == 50; });
+  ASSERT_NE(slip, events.end());
+  const std::vector<Event> before(events.begin(), slip + 1);
+  const std::vector<Event> after(slip + 1, events.end());
+  Result result = runPairer(before, pool, pairer);
+  // The slipped frame's own set either just went out held back, or waits for camera 0's frame,
+  // which arrives within a period.
+  const std::vector<Event> next_period(after.begin(), after.begin() + 2);
+  const Result next = runPairer(next_period, pool, pairer);
+  EXPECT_EQ(pairer.status().slips[1], 1) << "detected within one frame period";
+  const Result rest = runPairer(std::vector<Event>(after.begin() + 2, after.end()), pool, pairer);
+  pairer.flush();
+  EXPECT_EQ(result.mispaired + next.mispaired + rest.mispaired, 0);
+  const PairingStatus status = pairer.status();
+  EXPECT_EQ(status.slips[1], 1);
+  EXPECT_EQ(status.held_back, 1);
+  EXPECT_EQ(result.sets + next.sets + rest.sets, 200 - 1);
+  EXPECT_EQ(status.slips[0], 0);
+  EXPECT_EQ(pool.available(), pool.capacity());
+}
+
+// A camera whose clock leaps ahead (a device clock reset forward, a mapping that jumped) or
+// steps back is counted; none of its frames pair with the wrong exposure.
+TEST(StereoPairer, TimeJumpsAreCountedAndNeverPairWrongly) {
+  RigSim rig;
+  rig.period_ns = 10'000'000;
+  rig.max_delay_ns = 4'000'000;
+  std::vector<Event> events = rig.events(200);
+  for (Event& e : events) {
+    if (e.camera == 1 && e.frame >= 80 && e.frame < 120) e.t_ns += 20 * rig.period_ns + 5'000'000;
+    if (e.camera == 1 && e.frame == 150) e.t_ns -= 3 * rig.period_ns;
+  }
+  FramePool pool(32);
+  StereoPairer pairer(pool);
+  const Result result = runPairer(events, pool, pairer);
+  pairer.flush();
+  EXPECT_EQ(result.mispaired, 0);
+  const PairingStatus status = pairer.status();
+  // Forward at 80, back at 120 and at 150; frame 151 comes 4 periods after 150, which is within
+  // the kMaxLeapPeriods allowance.
+  EXPECT_EQ(status.time_jumps[1], 3);
+  EXPECT_EQ(status.time_jumps[0], 0);
+  EXPECT_GE(result.sets, 200 - 40 - 2 - 4);
   EXPECT_EQ(pool.available(), pool.capacity());
 }
 

@@ -17,9 +17,24 @@
 
 namespace fingertrack {
 
+/// Which timestamps the pairer compares.
+enum class PairClock {
+  /// t_ns: each camera's times mapped to the host clock (ClockMapper). Works for any rig, but
+  /// each camera's mapping carries its own unobservable transport latency, so cameras on
+  /// different links can differ by a millisecond or more under load.
+  kHost,
+  /// device_t_ns: the cameras' own timestamps, for rigs whose cameras share one clock
+  /// (PTP-synchronised GigE Vision cameras, the virtual rig). Exact whatever the host does;
+  /// frames without a device timestamp cannot be paired and are counted in `no_device_time`.
+  kDevice,
+};
+
+const char* toString(PairClock clock);
+
 struct StereoPairerOptions {
   /// Cameras of the rig, 2..kMaxCameras; frames carry CameraIndex 0..camera_count-1.
   int camera_count = 2;
+  PairClock pair_clock = PairClock::kHost;
   /// The cameras' frame period; 0: estimated from the frames (median interval per sequence
   /// step over the last frames of all cameras).
   TimeNs frame_period_ns = 0;
@@ -37,6 +52,8 @@ struct StereoPairerOptions {
   double desync_skew_fraction = 0.5;
   /// …or when fewer than this fraction of the window's frames end up in sets.
   double min_paired_fraction = 0.5;
+  /// Consecutive sets with the same new sequence offset that end a slip (docs/pairing.md).
+  int slip_confirm_sets = 2;
 
   Violations validate() const;
 };
@@ -49,6 +66,18 @@ struct PairingStatus {
   std::array<std::int64_t, kMaxCameras> dropped{};
   /// Frames refused because their camera index was out of range (released at once).
   std::int64_t invalid = 0;
+  /// PairClock::kDevice: frames refused because they carry no device timestamp.
+  std::int64_t no_device_time = 0;
+  /// Per camera: times that went back or leapt ahead of the sequence (more than
+  /// kMaxLeapPeriods periods beyond what the sequence step accounts for); the waiting frames of
+  /// that camera are dropped.
+  std::array<std::int64_t, kMaxCameras> time_jumps{};
+  /// Per camera (camera 0 is 0): slips, i.e. sets whose frames agree in time but whose
+  /// sequence numbers are offset differently from the sets before — a camera that skipped a
+  /// trigger or stamped a frame with its neighbour's time. Such sets are held back (counted in
+  /// `held_back`) until the new offset is confirmed by `slip_confirm_sets` sets in a row.
+  std::array<std::int64_t, kMaxCameras> slips{};
+  std::int64_t held_back = 0;
   /// 0 while unknown.
   TimeNs frame_period_ns = 0;
   TimeNs tolerance_ns = 0;
@@ -66,6 +95,7 @@ class StereoPairer {
  public:
   static constexpr int kMaxPending = 16;
   static constexpr int kPeriodSamples = 15;
+  static constexpr int kMaxLeapPeriods = 4;
 
   /// Throws InputError("StereoPairerOptions", …) for invalid options. Dropped frames go back to
   /// `pool`, which must outlive the pairer.
@@ -91,12 +121,16 @@ class StereoPairer {
     void pushBack(CameraFrame* frame);
   };
 
+  TimeNs pairTime(const CameraFrame& frame) const noexcept;
+  /// False when the set's sequence offsets show a slip that is not yet confirmed.
+  bool sequencesAgree(const FrameSet& set);
   void dropFront(CameraIndex camera);
   void updatePeriod(const CameraFrame& frame);
   void measureSkew(const CameraFrame& frame);
   void finishWindowIfDue();
   TimeNs toleranceNs() const;
-  void emit(FrameSet& completed);
+  /// False when the set was held back (a slip); its frames are then back in the pool.
+  bool emit(FrameSet& completed);
 
   FramePool& pool_;
   StereoPairerOptions options_;
@@ -117,6 +151,13 @@ class StereoPairer {
   std::array<int, kMaxCameras> window_offset_count_{};
   std::int64_t window_frames_ = 0;
   std::int64_t window_sets_ = 0;
+
+  /// Sequence offsets of cameras 1.. against camera 0 in the sets so far, and a candidate new
+  /// offset with the sets in a row that showed it.
+  bool have_offsets_ = false;
+  std::array<std::int64_t, kMaxCameras> sequence_offset_{};
+  std::array<std::int64_t, kMaxCameras> candidate_offset_{};
+  int candidate_sets_ = 0;
 };
 
 }  // namespace fingertrack
