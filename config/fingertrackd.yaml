@@ -71,6 +71,8 @@ lcm:
 pipeline:
   # stereo pairing tolerance, ms; 0 = min(1/4 frame period, 2 ms)
   pair_tolerance_ms: 0
+  # host | device: pair by host-mapped times, or by the cameras' own clock when they share one (PTP, the virtual rig)
+  pair_clock: "host"
   # frame sets waiting for tracking (live sources); the oldest is dropped when full
   queue_capacity: 4
   # capture threads wake up this often to check for shutdown, ms

@@ -58,6 +58,7 @@ std::vector<Field> fields(DaemonConfig& c) {
       {"lcm.debug_image_rate_hz", &c.debug_image_rate_hz, "FINGERTRACK_DEBUG_IMAGE rate, Hz; 0 = off"},
       {"lcm.debug_image_downsample", &c.debug_image_downsample, "debug images are shrunk by this factor per side"},
       {"pipeline.pair_tolerance_ms", &c.pair_tolerance_ms, "stereo pairing tolerance, ms; 0 = min(1/4 frame period, 2 ms)"},
+      {"pipeline.pair_clock", &c.pair_clock, "host | device: pair by host-mapped times, or by the cameras' own clock when they share one (PTP, the virtual rig)"},
       {"pipeline.queue_capacity", &c.queue_capacity, "frame sets waiting for tracking (live sources); the oldest is dropped when full"},
       {"pipeline.grab_timeout_ms", &c.grab_timeout_ms, "capture threads wake up this often to check for shutdown, ms"},
       {"pipeline.stall_periods", &c.stall_periods, "a camera without a frame for this many frame periods (and stall_min_ms) is stalled"},
@@ -191,6 +192,7 @@ Violations DaemonConfig::validate() const {
   checks.inRange("lcm.debug_image_rate_hz", debug_image_rate_hz, 0.0, 60.0);
   checks.inRange("lcm.debug_image_downsample", debug_image_downsample, 1, 64);
   checks.inRange("pipeline.pair_tolerance_ms", pair_tolerance_ms, 0.0, 1000.0);
+  checks.oneOf("pipeline.pair_clock", pair_clock, {"host", "device"});
   checks.inRange("pipeline.queue_capacity", queue_capacity, 1, 1024);
   checks.inRange("pipeline.grab_timeout_ms", grab_timeout_ms, 1.0, 10000.0);
   checks.inRange("pipeline.stall_periods", stall_periods, 1.0, 1000.0);

@@ -479,6 +479,7 @@ struct Daemon::Impl {
     StereoPairerOptions options;
     options.camera_count = rig.cameraCount();
     options.tolerance_ns = static_cast<TimeNs>(config.pair_tolerance_ms * 1e6);
+    options.pair_clock = config.pair_clock == "device" ? PairClock::kDevice : PairClock::kHost;
     return options;
   }
 

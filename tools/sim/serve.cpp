@@ -49,7 +49,9 @@ void writeDaemonConfig(const std::string& path, const VirtualRig& rig) {
   if (o.trigger == RigTrigger::kSoftware)
     out << "    trigger: \"software\"\n    software_trigger_hz: " << 1e9 / static_cast<double>(rig.periodNs())
         << "\n";
-  out << "pipeline:\n  pair_tolerance_ms: " << 0.25e-6 * static_cast<double>(rig.periodNs()) << "\n";
+  // The served cameras share one clock, as PTP-synchronised cameras do.
+  out << "pipeline:\n  pair_tolerance_ms: " << 0.25e-6 * static_cast<double>(rig.periodNs())
+      << "\n  pair_clock: device\n";
   if (!out) throw InputError(path, "", "", "cannot be written");
 }
 

@@ -45,6 +45,10 @@ struct DaemonConfig {
 
   /// Stereo pairing tolerance; 0 = min(¼ frame period, 2 ms).
   double pair_tolerance_ms = 0.0;
+  /// The timestamps stereo pairing compares: "host" (each camera's times mapped to the host
+  /// clock) or "device" (the cameras' own, for cameras that share one clock: PTP, the virtual
+  /// rig); docs/pairing.md, "Which clock".
+  std::string pair_clock = "host";
   /// Frame sets waiting for the tracking thread (live sources); the oldest is dropped when full.
   int queue_capacity = 4;
   /// Capture threads give up waiting for a frame after this long and check for shutdown.
