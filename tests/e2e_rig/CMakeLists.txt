@@ -19,9 +19,8 @@ add_test(NAME e2e_rig_udpm
                  ${e2e_rig_chess} ${e2e_rig_plan} ${FT_TEST_TMPDIR})
 # Two cameras served in real time at 100 fps need the machine's cores as a real rig has its own:
 # alone, not beside another test.
-# KNOWN FAILING (issue 6, open): on some clean runs the daemon pairs almost none of the served
-# frames (45 pairs of ~1,400 frames per camera), alone or not; the cause (per-camera clock
-# mapping of the virtual cameras) is not found yet. Labelled known_failing, which the release
-# test preset (CI) leaves out until it is fixed; run it with `ctest --test-dir build/release -R e2e_rig`.
-set_tests_properties(e2e_rig_udpm PROPERTIES RUN_SERIAL TRUE LABELS known_failing
+# The served cameras share one clock and the daemon pairs by it (pipeline.pair_clock: device in
+# the fingertrackd.yaml serve writes): pairing by each camera's host mapping failed on loaded
+# machines, where the two fake cameras' mappings ended up more than the tolerance apart.
+set_tests_properties(e2e_rig_udpm PROPERTIES RUN_SERIAL TRUE LABELS unit
   FIXTURES_REQUIRED ft_pyenv TIMEOUT 300 ENVIRONMENT "TMPDIR=${FT_TEST_TMPDIR}")
