@@ -134,6 +134,7 @@ RigBenchResult runRigBench(const RigBenchOptions& options) {
   config.glove_file = (dir / "glove.yaml").string();
   // What fingertrack-sim serve writes into its fingertrackd.yaml.
   config.pair_tolerance_ms = 0.25e-6 * static_cast<double>(rig.periodNs());
+  config.pair_clock = "device";
   if (rig_options.trigger == RigTrigger::kSoftware) {
     config.aravis_trigger = "software";
     config.aravis_software_trigger_hz = 1e9 / static_cast<double>(rig.periodNs());
