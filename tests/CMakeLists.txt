@@ -45,7 +45,7 @@ add_subdirectory(realdata)
 add_subdirectory(filter)
 add_subdirectory(gesture)
 foreach(layer IN ITEMS capture v4l2 aravis sources publish daemon e2e_lcm e2e_cameras service calibration
-                     rig chess viewer e2e_rig bad_input fuzz)
+                     rig chess viewer e2e_rig bad_input fuzz soak)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt")
     add_subdirectory(${layer})
   endif()

@@ -22,5 +22,5 @@ add_test(NAME e2e_rig_udpm
 # The served cameras share one clock and the daemon pairs by it (pipeline.pair_clock: device in
 # the fingertrackd.yaml serve writes): pairing by each camera's host mapping failed on loaded
 # machines, where the two fake cameras' mappings ended up more than the tolerance apart.
-set_tests_properties(e2e_rig_udpm PROPERTIES RUN_SERIAL TRUE LABELS unit
+set_tests_properties(e2e_rig_udpm PROPERTIES RUN_SERIAL TRUE
   FIXTURES_REQUIRED ft_pyenv TIMEOUT 300 ENVIRONMENT "TMPDIR=${FT_TEST_TMPDIR}")
