@@ -132,9 +132,15 @@ void saveGlove(const std::string& path, const GloveModel& glove) {
     const auto [end, error] = std::to_chars(text.data(), text.data() + text.size(), value);
     return error == std::errc{} ? std::string(text.data(), end) : formatValue(value);
   };
+  // Appended piece by piece: GCC 12 at -O3 warns (-Wrestrict, a false positive) about
+  // "[" + std::string temporaries.
   const auto mmTriple = [&](const auto& metres) {
-    return "[" + number(metres[0] * kMmPerM) + ", " + number(metres[1] * kMmPerM) + ", " +
-           number(metres[2] * kMmPerM) + "]";
+    std::string text = "[";
+    for (int i = 0; i < 3; ++i) {
+      if (i > 0) text += ", ";
+      text += number(metres[i] * kMmPerM);
+    }
+    return text + "]";
   };
   std::ofstream out(path);
   out << "%YAML:1.0\n---\n"
