@@ -81,6 +81,12 @@ pipeline:
   stall_periods: 3
   # the shortest silence that counts as a stall, ms
   stall_min_ms: 30
+  # a lost camera is reopened after this long, then at doubling intervals, ms
+  reconnect_initial_ms: 100
+  # the longest interval between two attempts to reopen a lost camera, ms
+  reconnect_max_ms: 2000
+  # exit 1 once every camera has been lost this long at once, ms; 0 = at once
+  devices_lost_exit_ms: 10000
   # learn static reflections for this long at start while no glove is seen, s; 0 = off
   mask_learn_s: 0
   # where the static-reflection mask is saved (and loaded from when it exists)

@@ -159,9 +159,13 @@ class AravisCameraStream final : public CameraStream {
 
   /// Connects and configures; InputError for a camera that does not answer or refuses a feature.
   void open(const AravisDeviceInfo& device, const AravisOptions& options);
-  void startAcquisition();
+  /// `resumed`: after a reconnect, the counters and frame numbers go on instead of restarting.
+  void startAcquisition(bool resumed);
   void close() noexcept;
+  /// close() for good: a reconnect() in another thread is waited for, and later ones refuse.
+  void shutDown() noexcept;
   bool softwareTrigger() noexcept;
+  bool reconnect() noexcept override;
 
   GrabStatus grab(CameraFrame& frame, TimeNs timeout_ns) noexcept override;
   CameraStats stats() const noexcept override;
@@ -200,10 +204,18 @@ class AravisCameraStream final : public CameraStream {
   gulong control_lost_handler_ = 0;
   std::atomic<bool> running_{false};
   std::atomic<bool> lost_{false};
+  // reconnect() holds it while it replaces camera_ and stream_; shutDown() waits for it.
+  std::mutex reconnect_mutex_;
+  std::atomic<bool> shut_down_{false};
+  // What open() was given, so that reconnect() opens the same camera the same way.
+  AravisDeviceInfo device_;
+  AravisOptions options_;
 
   int bits_per_pixel_ = 8;
   TimeNs exposure_ns_ = 0;
   BlockIdTracker ids_;
+  // A restarted camera numbers its blocks from 1 again.
+  SequenceContinuation sequences_;
   ClockMapper clock_;
   ClockMapperOptions clock_options_;
   std::int64_t lost_since_frame_ = 0;
@@ -216,6 +228,9 @@ class AravisCameraStream final : public CameraStream {
   std::atomic<std::int64_t> incomplete_{0};
   std::atomic<std::int64_t> missing_packets_{0};
   std::atomic<std::int64_t> resent_packets_{0};
+  // Packet counts of the streams before the current one (stream statistics restart with it).
+  std::int64_t missing_packets_before_ = 0;
+  std::int64_t resent_packets_before_ = 0;
 };
 
 void AravisCameraStream::setInteger(const char* feature, int value) {
@@ -334,6 +349,8 @@ void AravisCameraStream::createStream(int buffer_count) {
 void AravisCameraStream::open(const AravisDeviceInfo& device, const AravisOptions& options) {
   close();
   settings_ = {};
+  device_ = device;
+  options_ = options;
   ArvError error;
   ArvCamera* camera = arv_camera_new(device.device_id.c_str(), error.out());
   if (camera == nullptr)
@@ -398,11 +415,18 @@ void AravisCameraStream::onControlLost(ArvDevice*, gpointer self) {
   static_cast<AravisCameraStream*>(self)->lost_ = true;
 }
 
-void AravisCameraStream::startAcquisition() {
+void AravisCameraStream::startAcquisition(bool resumed) {
   ids_ = {};
+  // A camera that comes back may have restarted its clock.
   clock_ = ClockMapper(clock_options_);
   lost_since_frame_ = 0;
-  frames_ = dropped_ = incomplete_ = missing_packets_ = resent_packets_ = 0;
+  if (resumed) sequences_.resume();
+  if (!resumed) {
+    sequences_ = {};
+    frames_ = dropped_ = incomplete_ = missing_packets_ = resent_packets_ = 0;
+    missing_packets_before_ = resent_packets_before_ = 0;
+    shut_down_ = false;
+  }
   lost_ = false;
   ArvError error;
   arv_camera_start_acquisition(camera_, error.out());
@@ -410,6 +434,32 @@ void AravisCameraStream::startAcquisition() {
     throw InputError(spec_, "camera", given_name_,
                      "cannot start acquisition: " + error.message());
   running_ = true;
+}
+
+void AravisCameraStream::shutDown() noexcept {
+  shut_down_ = true;
+  std::lock_guard lock(reconnect_mutex_);
+  close();
+}
+
+bool AravisCameraStream::reconnect() noexcept {
+  std::lock_guard lock(reconnect_mutex_);
+  if (shut_down_) return false;
+  close();
+  missing_packets_before_ = missing_packets_;
+  resent_packets_before_ = resent_packets_;
+  // Aravis keeps one device list per process; two capture threads must not update it at once.
+  static std::mutex open_mutex;
+  try {
+    std::lock_guard open_lock(open_mutex);
+    open(device_, options_);
+    startAcquisition(true);
+  } catch (...) {
+    // Still away (the GigE Vision connection timed out) or not ready: try again later.
+    close();
+    return false;
+  }
+  return true;
 }
 
 void AravisCameraStream::close() noexcept {
@@ -446,10 +496,10 @@ bool AravisCameraStream::softwareTrigger() noexcept {
 
 void AravisCameraStream::updatePacketStats() noexcept {
   if (missing_packets_info_ != kNoInfo)
-    missing_packets_ = static_cast<std::int64_t>(
+    missing_packets_ = missing_packets_before_ + static_cast<std::int64_t>(
         arv_stream_get_info_uint64(stream_, missing_packets_info_));
   if (resent_packets_info_ != kNoInfo)
-    resent_packets_ = static_cast<std::int64_t>(
+    resent_packets_ = resent_packets_before_ + static_cast<std::int64_t>(
         arv_stream_get_info_uint64(stream_, resent_packets_info_));
 }
 
@@ -492,12 +542,12 @@ GrabStatus AravisCameraStream::grab(CameraFrame& frame, TimeNs timeout_ns) noexc
       continue;
     }
     frame.camera = index_;
-    frame.sequence = step.sequence;
     const guint64 device_ns = arv_buffer_get_timestamp(buffer);
     frame.device_t_ns = device_ns == 0 ? kNoDeviceTime : static_cast<std::int64_t>(device_ns);
     frame.arrival_t_ns = arrival_t_ns;
     frame.t_ns = midExposureHostNs(
         frame.device_t_ns, receivedHostNs(arv_buffer_get_system_timestamp(buffer), arrival_t_ns));
+    frame.sequence = sequences_.next(step.sequence, frame.t_ns);
     frame.dropped_before = lost_since_frame_ + step.dropped_before;
     lost_since_frame_ = 0;
     arv_stream_push_buffer(stream_, buffer);
@@ -585,7 +635,7 @@ void AravisSource::start() {
   try {
     for (std::size_t i = 0; i < resolved.size(); ++i)
       impl_->cameras[i]->open(resolved[i], impl_->options);
-    for (auto& camera : impl_->cameras) camera->startAcquisition();
+    for (auto& camera : impl_->cameras) camera->startAcquisition(false);
   } catch (...) {
     stop();
     throw;
@@ -594,7 +644,7 @@ void AravisSource::start() {
 }
 
 void AravisSource::stop() noexcept {
-  for (auto& camera : impl_->cameras) camera->close();
+  for (auto& camera : impl_->cameras) camera->shutDown();
 }
 
 bool AravisSource::fireSoftwareTrigger() noexcept {

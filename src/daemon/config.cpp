@@ -63,6 +63,9 @@ std::vector<Field> fields(DaemonConfig& c) {
       {"pipeline.grab_timeout_ms", &c.grab_timeout_ms, "capture threads wake up this often to check for shutdown, ms"},
       {"pipeline.stall_periods", &c.stall_periods, "a camera without a frame for this many frame periods (and stall_min_ms) is stalled"},
       {"pipeline.stall_min_ms", &c.stall_min_ms, "the shortest silence that counts as a stall, ms"},
+      {"pipeline.reconnect_initial_ms", &c.reconnect_initial_ms, "a lost camera is reopened after this long, then at doubling intervals, ms"},
+      {"pipeline.reconnect_max_ms", &c.reconnect_max_ms, "the longest interval between two attempts to reopen a lost camera, ms"},
+      {"pipeline.devices_lost_exit_ms", &c.devices_lost_exit_ms, "exit 1 once every camera has been lost this long at once, ms; 0 = at once"},
       {"pipeline.mask_learn_s", &c.mask_learn_s, "learn static reflections for this long at start while no glove is seen, s; 0 = off"},
       {"pipeline.mask_file", &c.mask_file, "where the static-reflection mask is saved (and loaded from when it exists)"},
       {"pipeline.record_file", &c.record_file, "LCM log of the blobs of every frame set plus the outputs (blobs:FILE replays it)"},
@@ -197,6 +200,12 @@ Violations DaemonConfig::validate() const {
   checks.inRange("pipeline.grab_timeout_ms", grab_timeout_ms, 1.0, 10000.0);
   checks.inRange("pipeline.stall_periods", stall_periods, 1.0, 1000.0);
   checks.inRange("pipeline.stall_min_ms", stall_min_ms, 1.0, 60000.0);
+  checks.inRange("pipeline.reconnect_initial_ms", reconnect_initial_ms, 1.0, 60000.0);
+  checks.inRange("pipeline.reconnect_max_ms", reconnect_max_ms, 1.0, 600000.0);
+  checks.require(reconnect_max_ms >= reconnect_initial_ms, "pipeline.reconnect_max_ms",
+                 formatValue(reconnect_max_ms), "must be ≥ pipeline.reconnect_initial_ms (" +
+                 formatValue(reconnect_initial_ms) + ")");
+  checks.inRange("pipeline.devices_lost_exit_ms", devices_lost_exit_ms, 0.0, 1e9);
   checks.inRange("pipeline.mask_learn_s", mask_learn_s, 0.0, 600.0);
   checks.inRange("pipeline.run_seconds", run_seconds, 0.0, 1e9);
   checks.require(!aravis_trigger || parseAravisTrigger(*aravis_trigger).has_value(),

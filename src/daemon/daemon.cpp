@@ -99,6 +99,13 @@ struct Daemon::Impl {
   std::mutex lost_mutex;
   std::vector<bool> camera_lost;
   bool camera_state_changed = false;
+  /// Since when every camera is lost at once (0: not all are); guarded by lost_mutex.
+  TimeNs all_lost_since_ns = 0;
+  /// Successful reconnects per camera, for FINGERTRACK_STATUS.
+  std::array<std::atomic<std::int64_t>, kMaxCameras> reconnects{};
+  /// name() of every camera, read once at start: a camera's own may change while it reconnects
+  /// on its capture thread.
+  std::vector<std::string> camera_names;
   std::atomic<std::int64_t> pool_exhausted{0};
   PairingStatus pairing;
   const TrackStep* last_step = nullptr;
@@ -288,7 +295,8 @@ struct Daemon::Impl {
 
   void notePairing(const PairingStatus& status) {
     pairing = status;
-    std::int64_t unpaired = 0;
+    // Frames of sets held back on a sequence slip went into no set either.
+    std::int64_t unpaired = status.held_back * rig.cameraCount();
     for (int c = 0; c < rig.cameraCount(); ++c) unpaired += status.dropped[static_cast<std::size_t>(c)];
     frames_unpaired = unpaired;
   }
@@ -334,7 +342,7 @@ struct Daemon::Impl {
                                                         : CameraState::kStreaming;
       if (state != camera_health[c].state) {
         changed = true;
-        const std::string name = source->camera(static_cast<CameraIndex>(c)).name();
+        const std::string& name = camera_names[c];
         // Worded unlike the "camera N (NAME): device lost" line, which scripts wait for.
         if (state == CameraState::kStalled)
           spdlog::warn("camera {} stalled: {} sent no frame for {:.1f} ms", c, name, 1e-6 * static_cast<double>(age));
@@ -428,6 +436,9 @@ struct Daemon::Impl {
     status.link_length_residual_mm = calibration_health->residualRmsMm();
     status.calibration_ok = calibration_health->ok();
     toStatus(status, status_message);
+    // toStatus (publish) knows nothing of reconnects; the fixed-size field is filled here.
+    static_assert(std::size(status_t{}.camera_reconnects) == kMaxCameras);
+    for (std::size_t c = 0; c < reconnects.size(); ++c) status_message.camera_reconnects[c] = reconnects[c].load();
     publisher->publish(kStatusChannel, status_message);
     if (recorder) recorder->publish(kStatusChannel, status_message);
     notifier.status(statusText(state, published));
@@ -516,7 +527,9 @@ struct Daemon::Impl {
 
 
   /// One capture thread per camera: grab into a pooled frame, pair, queue. The queue drops the
-  /// oldest set when tracking falls behind, so a camera never waits for the tracker.
+  /// oldest set when tracking falls behind, so a camera never waits for the tracker. A camera
+  /// that goes away is reopened on this thread with backoff; the others stream on meanwhile and
+  /// their frames go unpaired (counted by the pairer).
   void capture(CameraIndex camera, FramePool& pool, StereoPairer& pairer,
                BoundedQueue<FrameSet>& queue, const std::atomic<bool>& stop) noexcept {
     CameraStream& stream = source->camera(camera);
@@ -541,18 +554,54 @@ struct Daemon::Impl {
       }
       pool.release(frame);
       if (gone) {
-        spdlog::error("camera {} ({}): {}", camera, stream.name(), toString(status));
-        std::lock_guard lock(lost_mutex);
-        camera_lost[static_cast<std::size_t>(camera)] = true;
-        camera_state_changed = true;
-        return;
+        spdlog::error("camera {} ({}): {}", camera, camera_names[static_cast<std::size_t>(camera)], toString(status));
+        setLost(camera, true);
+        if (status == GrabStatus::kEndOfData || !reconnectWithBackoff(camera, stream, stop)) return;
+        setLost(camera, false);
       }
     }
   }
 
-  bool allCamerasLost() {
+  void setLost(CameraIndex camera, bool lost) noexcept {
     std::lock_guard lock(lost_mutex);
-    return std::all_of(camera_lost.begin(), camera_lost.end(), [](bool lost) { return lost; });
+    camera_lost[static_cast<std::size_t>(camera)] = lost;
+    camera_state_changed = true;
+    const bool all = std::all_of(camera_lost.begin(), camera_lost.end(), [](bool l) { return l; });
+    if (!all)
+      all_lost_since_ns = 0;
+    else if (all_lost_since_ns == 0)
+      all_lost_since_ns = monotonicNowNs();
+  }
+
+  /// Reopens a lost camera after reconnect_initial_ms, then at doubling intervals up to
+  /// reconnect_max_ms. False when `stop` came first.
+  bool reconnectWithBackoff(CameraIndex camera, CameraStream& stream, const std::atomic<bool>& stop) noexcept {
+    const auto c = static_cast<std::size_t>(camera);
+    const TimeNs lost_ns = monotonicNowNs();
+    const auto max_delay_ns = static_cast<TimeNs>(config.reconnect_max_ms * 1e6);
+    auto delay_ns = static_cast<TimeNs>(config.reconnect_initial_ms * 1e6);
+    for (int attempt = 1;; ++attempt) {
+      // In slices, so that a long backoff never holds up a shutdown.
+      for (const TimeNs until = monotonicNowNs() + delay_ns; monotonicNowNs() < until;) {
+        if (stop.load()) return false;
+        std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<TimeNs>(until - monotonicNowNs(), 10'000'000)));
+      }
+      if (stop.load()) return false;
+      if (stream.reconnect()) {
+        const std::int64_t count = ++reconnects[c];
+        spdlog::info("camera {} ({}): reconnected after {:.0f} ms, attempt {} (reconnect {})", camera,
+                     camera_names[c], 1e-6 * static_cast<double>(monotonicNowNs() - lost_ns), attempt, count);
+        return true;
+      }
+      delay_ns = std::min(2 * delay_ns, max_delay_ns);
+    }
+  }
+
+  /// True once every camera has been lost for pipeline.devices_lost_exit_ms at the same time.
+  bool camerasLostTooLong() {
+    std::lock_guard lock(lost_mutex);
+    return all_lost_since_ns != 0 &&
+           monotonicNowNs() - all_lost_since_ns >= static_cast<TimeNs>(config.devices_lost_exit_ms * 1e6);
   }
 
   /// How long the tracking thread waits for a set before it looks at the cameras' health: a
@@ -587,7 +636,8 @@ struct Daemon::Impl {
       notePairing(pairer.status());
       sets_dropped = queue.dropped();
       periodic(last_step, live_status);
-      if (allCamerasLost()) {
+      if (camerasLostTooLong()) {
+        spdlog::error("every camera lost for {:.0f} ms (pipeline.devices_lost_exit_ms)", config.devices_lost_exit_ms);
         exit = DaemonExit::kDevicesLost;
         break;
       }
@@ -665,7 +715,10 @@ std::string Daemon::describeSource() const {
 
 DaemonExit Daemon::run(const std::atomic<bool>& stop, bool live_status) {
   Impl& d = *impl_;
-  if (d.source) d.source->start();
+  if (d.source) {
+    d.source->start();
+    for (CameraIndex c = 0; c < d.source->cameraCount(); ++c) d.camera_names.push_back(d.source->camera(c).name());
+  }
   d.started_ns = monotonicNowNs();
   // A live camera's silence counts from the start; offline, from the source's first frame.
   if (d.live()) d.clock_start_ns = d.started_ns;

@@ -29,6 +29,8 @@ class FrameSetSource::Stream final : public CameraStream {
   }
   CameraStats stats() const noexcept override { return stats_; }
   std::string name() const override { return owner_.name_ + ":" + std::to_string(index_); }
+  // Recorded and simulated frames have no device to come back.
+  bool reconnect() noexcept override { return false; }
 
  private:
   FrameSetSource& owner_;
@@ -57,6 +59,7 @@ void FrameSetSource::stop() noexcept { stopped_ = true; }
 
 GrabStatus FrameSetSource::grab(CameraIndex camera, CameraFrame& frame) noexcept {
   if (stopped_ || ended_) return GrabStatus::kEndOfData;
+  bool starts_set = false;
   if (camera == 0 || !have_set_) {
     if (!loadNextSet(current_, info_)) {
       ended_ = true;
@@ -68,13 +71,10 @@ GrabStatus FrameSetSource::grab(CameraIndex camera, CameraFrame& frame) noexcept
     }
     have_set_ = true;
     ++sets_delivered_;
-    if (rate_ > 0.0) {
-      const auto due = first_set_host_ + std::chrono::nanoseconds(static_cast<std::int64_t>(
-                                             static_cast<double>(info_.t_ns - first_set_t_ns_) /
-                                             rate_));
-      std::this_thread::sleep_until(due);
-    }
-    set_started_ns_ = monotonicNowNs();
+    if (rate_ > 0.0)
+      set_due_ = first_set_host_ + std::chrono::nanoseconds(static_cast<std::int64_t>(
+                                       static_cast<double>(info_.t_ns - first_set_t_ns_) / rate_));
+    starts_set = true;
   }
   const Image* image = current_[static_cast<std::size_t>(camera)];
   if (image == nullptr) return GrabStatus::kEndOfData;
@@ -83,11 +83,18 @@ GrabStatus FrameSetSource::grab(CameraIndex camera, CameraFrame& frame) noexcept
   frame.t_ns = info_.t_ns;
   frame.device_t_ns = kNoDeviceTime;
   frame.dropped_before = 0;
+  // The copy stands for the camera's DMA: a frame is complete once it is in host memory, and
+  // paced it is not complete before its due time. The first camera's copy happens before the
+  // wait, as a real camera's transfer happens before the driver signals the frame; the others
+  // follow at once (their transfers would have run in parallel), so the latency from the pair's
+  // completion never counts a copy.
   copyImage(*image, frame.image);
-  // Paced, every frame of a set arrives when the set is handed out: the copies stand for the
-  // cameras' DMA, which a real rig does in parallel, while a tracker that falls behind still sees
-  // its backlog (the set is handed out late).
-  frame.arrival_t_ns = rate_ > 0.0 ? set_started_ns_ : monotonicNowNs();
+  if (rate_ > 0.0 && starts_set) std::this_thread::sleep_until(set_due_);
+  const TimeNs now_ns = monotonicNowNs();
+  frame.arrival_t_ns =
+      rate_ > 0.0 ? std::max(now_ns, static_cast<TimeNs>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                                             set_due_.time_since_epoch()).count()))
+                  : now_ns;
   return GrabStatus::kFrame;
 }
 

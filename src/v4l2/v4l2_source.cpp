@@ -61,16 +61,27 @@ class V4l2Stream final : public CameraStream {
     if (fd_ >= 0) return;
     stop_requested_ = false;
     try {
-      open();
-      negotiateFormat();
-      setUpExposure();
-      setUpFrameRate();
-      mapBuffers();
-      startStreaming();
+      setUp();
     } catch (...) {
       release();
       throw;
     }
+  }
+
+  bool reconnect() noexcept override {
+    std::lock_guard lock(mutex_);
+    release();
+    if (stop_requested_) return false;
+    try {
+      setUp();
+    } catch (...) {
+      // Absent (ENOENT), or back but not ready yet: the caller tries again later.
+      release();
+      return false;
+    }
+    resumed_ = true;
+    sequences_.resume();
+    return true;
   }
 
   void stop() noexcept {
@@ -128,6 +139,16 @@ class V4l2Stream final : public CameraStream {
   }
   [[noreturn]] void refuseDevice(const std::string& what) const {
     refuse("device", path_, what + ": " + std::strerror(errno));
+  }
+
+  // Everything start() does to the device, and reconnect() again.
+  void setUp() {
+    open();
+    negotiateFormat();
+    setUpExposure();
+    setUpFrameRate();
+    mapBuffers();
+    startStreaming();
   }
 
   void open() {
@@ -336,7 +357,6 @@ class V4l2Stream final : public CameraStream {
     const std::int64_t device_ns = static_cast<std::int64_t>(buffer.timestamp.tv_sec) * 1'000'000'000 +
                                    static_cast<std::int64_t>(buffer.timestamp.tv_usec) * 1'000;
     frame.camera = index_;
-    frame.sequence = sequence_;
     frame.device_t_ns = device_ns;
     frame.arrival_t_ns = arrival_ns;
     if ((buffer.flags & V4L2_BUF_FLAG_TIMESTAMP_MASK) == V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC) {
@@ -346,6 +366,7 @@ class V4l2Stream final : public CameraStream {
     } else {
       frame.t_ns = arrival_ns;
     }
+    frame.sequence = sequences_.next(sequence_, frame.t_ns);
     frame.dropped_before = dropped + pending_dropped_;
     pending_dropped_ = 0;
     frames_.fetch_add(1, std::memory_order_relaxed);
@@ -355,6 +376,14 @@ class V4l2Stream final : public CameraStream {
   // Extends the driver's 32-bit sequence and returns the frames lost before this one; the
   // driver starts counting at 0 on STREAMON.
   std::int64_t countSequence(std::uint32_t sequence) noexcept {
+    if (resumed_) {
+      // A reopened device counts from 0 again; sequences_ numbers the frames from here on.
+      resumed_ = false;
+      have_sequence_ = true;
+      last_sequence_ = sequence;
+      ++sequence_;
+      return 0;
+    }
     const std::uint32_t gap = have_sequence_ ? sequence - last_sequence_ - 1 : sequence;
     // A sequence going backwards (a driver restarting its count) loses nothing.
     const std::int64_t dropped = gap < 0x80000000u ? gap : 0;
@@ -425,6 +454,9 @@ class V4l2Stream final : public CameraStream {
   TimeNs half_exposure_ns_ = 0;
 
   bool have_sequence_ = false;
+  // Set by reconnect(): the next frame continues sequence_ whatever the driver numbers it.
+  bool resumed_ = false;
+  SequenceContinuation sequences_;
   std::uint32_t last_sequence_ = 0;
   std::int64_t sequence_ = 0;
   // Drops seen on damaged buffers, reported with the next good frame.

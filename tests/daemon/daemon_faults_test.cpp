@@ -41,6 +41,7 @@ class StallingStream final : public CameraStream {
     return stats;
   }
   std::string name() const override { return inner_.name(); }
+  bool reconnect() noexcept override { return inner_.reconnect(); }
 
  private:
   CameraStream& inner_;

@@ -78,6 +78,7 @@ class Child {
   Child(const Child&) = delete;
   Child& operator=(const Child&) = delete;
 
+  pid_t pid() const { return pid_; }
   bool running() {
     if (pid_ <= 0) return false;
     int status = 0;
@@ -116,13 +117,68 @@ class Child {
 };
 
 /// Waits (the daemon's own pace, not a measurement) until `file` contains `text`.
-bool waitForText(const fs::path& file, const std::string& text, std::chrono::seconds timeout) {
+bool waitForText(const fs::path& file, const std::string& text, std::chrono::seconds timeout,
+                 std::chrono::milliseconds poll = std::chrono::milliseconds(50)) {
   const auto deadline = Clock::now() + timeout;
   while (Clock::now() < deadline) {
     if (readText(file).find(text) != std::string::npos) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    std::this_thread::sleep_for(poll);
   }
   return false;
+}
+
+/// What a process holds: open descriptors and resident memory.
+struct ProcessFootprint {
+  int fds = 0;
+  long rss_kib = 0;
+};
+
+ProcessFootprint footprint(pid_t pid) {
+  ProcessFootprint out;
+  const fs::path proc = "/proc/" + std::to_string(pid);
+  std::error_code error;
+  for (auto it = fs::directory_iterator(proc / "fd", error); !error && it != fs::directory_iterator(); it.increment(error))
+    ++out.fds;
+  std::istringstream status(readText(proc / "status"));
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("VmRSS:", 0) == 0) out.rss_kib = std::strtol(line.c_str() + 6, nullptr, 10);
+  return out;
+}
+
+/// How the daemon's log line ends when a camera came back for the `count`th time.
+std::string reconnectLine(int count) { return "(reconnect " + std::to_string(count) + ")"; }
+
+/// Per camera `c`: the statuses where it went LOST (from another state), and whether each such
+/// episode ended in STREAMING before the next one.
+struct LossEpisodes {
+  int losses = 0;
+  int recovered = 0;
+  int pairs_resumed = 0;
+};
+
+LossEpisodes lossEpisodes(const std::vector<status_t>& statuses, int c) {
+  LossEpisodes out;
+  bool lost = false;
+  std::int64_t pairs_at_recovery = -1;
+  for (const status_t& s : statuses) {
+    const bool now_lost = s.camera_state[c] == status_t::CAMERA_LOST;
+    if (now_lost && !lost) ++out.losses;
+    if (lost && s.camera_state[c] == status_t::CAMERA_STREAMING) {
+      ++out.recovered;
+      lost = false;
+      pairs_at_recovery = s.pairs_made;
+      continue;
+    }
+    if (!lost && pairs_at_recovery >= 0 && s.pairs_made > pairs_at_recovery) {
+      ++out.pairs_resumed;
+      pairs_at_recovery = -1;
+    }
+    if (now_lost) {
+      lost = true;
+      pairs_at_recovery = -1;
+    }
+  }
+  return out;
 }
 
 struct Output {
@@ -491,6 +547,11 @@ TEST_F(V4l2Daemon, UnpluggingOneDeviceKeepsTheDaemonRunningWithoutPairs) {
 }
 
 TEST_F(V4l2Daemon, UnpluggingBothDevicesExitsOne) {
+  // No reconnect attempt within the run (the preload would fail the reopened devices again):
+  // this is the exit rule alone, once both have been lost for 200 ms.
+  config_ = writeConfig(dir_, "lcm:\n  status_rate_hz: 5\npipeline:\n  pair_tolerance_ms: 5\n"
+                              "  reconnect_initial_ms: 60000\n  reconnect_max_ms: 60000\n"
+                              "  devices_lost_exit_ms: 200\n");
   auto env = environment(std::string(DQBUF_ENODEV_PRELOAD) + ":" + FTMODEL_PRELOAD);
   env["FTE2E_DQBUF_ENODEV_AFTER"] = "40";
   // Long enough that only the loss of the devices can end it.
@@ -506,6 +567,88 @@ TEST_F(V4l2Daemon, UnpluggingBothDevicesExitsOne) {
   EXPECT_EQ(last.frames_received[0], 40);
   EXPECT_EQ(last.frames_received[1], 40);
   EXPECT_LT(last.uptime_s, 30.0);
+}
+
+// Issue 8, "Faults": /dev/video-ftmodel0 disappears (ENODEV from every call, ENOENT on open)
+// after every 25 frames and comes back 200 ms later, 20 times; /dev/video-ftmodel1 runs on. The
+// daemon must reopen it each time (backoff 100 ms, 200 ms: the second attempt finds it), report
+// it LOST and then STREAMING, pair again (the devices share a trigger), and hold no more descriptors or memory after the 20th
+// reconnect than after the 2nd.
+constexpr int kReplugCycles = 20;
+constexpr int kReplugFrames = 25;
+constexpr int kReplugAbsentMs = 200;
+// The first reconnect may still grow buffers that are reused later (log formatting, the
+// pairer's and the pool's frames of a fresh size): the comparison starts at the second.
+constexpr int kFootprintBaseline = 2;
+/// Resident memory allowed to grow from the baseline to the last reconnect: allocator slack,
+/// far below what one leaked set of buffers (4 × 19 kB) per cycle would add over 18 cycles.
+constexpr long kRssSlackKib = 256;
+
+TEST_F(V4l2Daemon, ReconnectsADeviceThatComesBack20TimesWithoutLeaks) {
+  auto env = environment(FTMODEL_PRELOAD);
+  // A free-running device that comes back exposes at a phase of its own, mostly beyond the
+  // pairing tolerance of the other's frames; a rig pairs because its cameras share a trigger.
+  env["FTMODEL_SHARED_TRIGGER"] = "1";
+  env["FTMODEL_REPLUG"] = "0:" + std::to_string(kReplugFrames) + ":" + std::to_string(kReplugAbsentMs) +
+                          ":" + std::to_string(kReplugCycles);
+  Child daemon(daemonCommand(kV4l2Source, calibration_, config_, dir_ / "out.lcmlog", 0.0), dir_ / "daemon.log", env);
+  std::vector<ProcessFootprint> at_reconnect;
+  const auto started = Clock::now();
+  for (int k = 1; k <= kReplugCycles; ++k) {
+    ASSERT_TRUE(waitForText(dir_ / "daemon.log", reconnectLine(k), std::chrono::seconds(20), std::chrono::milliseconds(10)))
+        << "no reconnect " << k << "\n" << readText(dir_ / "daemon.log");
+    // Right after the reconnect, the device streams for 25 frames (0.5 s): the same phase of
+    // every cycle.
+    at_reconnect.push_back(footprint(daemon.pid()));
+  }
+  const double cycle_s = std::chrono::duration<double>(Clock::now() - started).count() / kReplugCycles;
+  // Frames of both devices after the last reconnect, then a clean stop.
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  ASSERT_TRUE(daemon.running()) << readText(dir_ / "daemon.log");
+  daemon.kill(SIGTERM);
+  ASSERT_EQ(daemon.waitExit(std::chrono::seconds(20)), 0) << readText(dir_ / "daemon.log");
+  const std::string log = readText(dir_ / "daemon.log");
+  EXPECT_EQ(log.find(reconnectLine(kReplugCycles + 1)), std::string::npos) << log;
+  EXPECT_EQ(log.find("camera 1 (v4l2:/dev/video-ftmodel1): device lost"), std::string::npos) << log;
+
+  const ProcessFootprint& base = at_reconnect[kFootprintBaseline - 1];
+  std::printf("v4l2 reconnect: %.2f s per cycle; at reconnect 1/%d/%d: %d/%d/%d fds, %ld/%ld/%ld KiB RSS\n",
+              cycle_s, kFootprintBaseline, kReplugCycles, at_reconnect.front().fds, base.fds,
+              at_reconnect.back().fds, at_reconnect.front().rss_kib, base.rss_kib, at_reconnect.back().rss_kib);
+  for (int k = kFootprintBaseline; k <= kReplugCycles; ++k) {
+    SCOPED_TRACE("reconnect " + std::to_string(k));
+    const ProcessFootprint& now = at_reconnect[static_cast<std::size_t>(k - 1)];
+    EXPECT_GT(now.fds, 0);
+    EXPECT_EQ(now.fds, base.fds) << "descriptors leak across reconnects";
+    EXPECT_LE(now.rss_kib, base.rss_kib + kRssSlackKib) << "memory grows across reconnects";
+  }
+
+  const Output out = readOutput(dir_ / "out.lcmlog");
+  expectConsistentRun(out);
+  ASSERT_FALSE(out.statuses.empty());
+  const status_t& last = out.statuses.back();
+  // Every loss was reported, and every one ended with the camera streaming and pairs forming.
+  const LossEpisodes episodes = lossEpisodes(out.statuses, 0);
+  EXPECT_EQ(episodes.losses, kReplugCycles);
+  EXPECT_EQ(episodes.recovered, kReplugCycles);
+  EXPECT_EQ(episodes.pairs_resumed, kReplugCycles);
+  EXPECT_EQ(last.camera_reconnects[0], kReplugCycles);
+  EXPECT_EQ(last.camera_reconnects[1], 0);
+  EXPECT_EQ(last.camera_state[0], status_t::CAMERA_STREAMING);
+  // The other camera was never lost and kept its rate; its frames while camera 0 was away went
+  // unpaired (at least 10 of them per absence of at least 200 ms).
+  for (const status_t& s : out.statuses) EXPECT_NE(s.camera_state[1], status_t::CAMERA_LOST);
+  EXPECT_NEAR(frameRateHz(out.statuses, 1, 1.0), kModelRateHz, 0.1 * kModelRateHz);
+  EXPECT_GE(last.pairs_unpaired, kReplugCycles * kReplugAbsentMs * kModelRateHz / 1000);
+  // Every frame the device delivered before each unplug reached the daemon, and the absences
+  // are not counted as frames the device dropped.
+  EXPECT_GE(last.frames_received[0], kReplugCycles * kReplugFrames);
+  EXPECT_EQ(last.frames_dropped[0], 0);
+  EXPECT_EQ(last.frames_dropped[1], 0);
+  std::printf("v4l2 reconnect: frames %lld + %lld, pairs %lld, unpaired %lld, reconnects %lld\n",
+              static_cast<long long>(last.frames_received[0]), static_cast<long long>(last.frames_received[1]),
+              static_cast<long long>(last.pairs_made), static_cast<long long>(last.pairs_unpaired),
+              static_cast<long long>(last.camera_reconnects[0]));
 }
 
 }  // namespace

@@ -167,6 +167,20 @@ struct V4l2DeviceModel::Device {
     wanted.xfer_func = 0;
   }
 
+  // The format the device powers up with.
+  void resetFormat() {
+    pix = {};
+    pix.width = static_cast<std::uint32_t>(config.width_px);
+    pix.height = static_cast<std::uint32_t>(config.height_px);
+    pix.pixelformat = config.pixel_format;
+    // The reported format is what the driver holds, so it holds even an unlisted default.
+    adjust(pix);
+    pix.pixelformat = config.pixel_format;
+    pix.bytesperline = pix.width * static_cast<std::uint32_t>(modelBytesPerPixel(config.pixel_format)) +
+                       config.line_padding_bytes;
+    pix.sizeimage = pix.bytesperline * pix.height;
+  }
+
   void freeBuffers() {
     if (memory != nullptr) kernelMunmap(memory, memory_bytes);
     if (memfd >= 0) kernelClose(memfd);  // client mappings keep the memory alive
@@ -249,17 +263,7 @@ void V4l2DeviceModel::addDevice(const std::string& path, const DeviceModelConfig
   device->exposure_100us = config.exposure_100us;
   device->interval_ns = config.frame_interval_ns;
   device->delivered.reserve(1 << 16);  // recording frames allocates nothing while streaming
-  device->pix.width = static_cast<std::uint32_t>(config.width_px);
-  device->pix.height = static_cast<std::uint32_t>(config.height_px);
-  device->pix.pixelformat = config.pixel_format;
-  // The reported format is what the driver holds, so it holds even an unlisted default.
-  const std::uint32_t initial = config.pixel_format;
-  device->adjust(device->pix);
-  device->pix.pixelformat = initial;
-  device->pix.bytesperline =
-      device->pix.width * static_cast<std::uint32_t>(modelBytesPerPixel(initial)) +
-      config.line_padding_bytes;
-  device->pix.sizeimage = device->pix.bytesperline * device->pix.height;
+  device->resetFormat();
   std::lock_guard lock(mutex_);
   devices_[path] = std::move(device);
 }
@@ -276,6 +280,27 @@ void V4l2DeviceModel::unplug(const std::string& path) {
   device.unplugged = true;
   device.streaming = false;
   changed_.notify_all();
+}
+
+bool V4l2DeviceModel::replug(const std::string& path) {
+  std::lock_guard lock(mutex_);
+  Device& device = deviceAt(path);
+  if (!device.unplugged) return true;
+  for (const auto& [fd, owner] : fds_)
+    if (owner == &device) return false;
+  device.unplugged = false;
+  device.streaming = false;
+  device.freeBuffers();
+  device.resetFormat();
+  device.exposure_100us = device.config.exposure_100us;
+  device.interval_ns = device.config.frame_interval_ns;
+  device.next_sequence = 0;
+  return true;
+}
+
+std::size_t V4l2DeviceModel::deliveredCount(const std::string& path) const {
+  std::lock_guard lock(mutex_);
+  return deviceAt(path).delivered.size();
 }
 
 std::vector<DeliveredFrame> V4l2DeviceModel::delivered(const std::string& path) const {
@@ -513,6 +538,7 @@ int V4l2DeviceModel::handleIoctl(Device& device, int fd, unsigned long request, 
         if (device.buffer_count == 0) return fail(EINVAL);
         device.streaming = true;
         device.stream_start_ns = monotonicNs();
+        if (device.config.shared_trigger) device.stream_start_ns -= device.stream_start_ns % device.interval_ns;
         device.stream_frames = 0;
         device.next_sequence = 0;
       }

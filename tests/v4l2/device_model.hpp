@@ -33,6 +33,10 @@ struct DeviceModelConfig {
   std::uint32_t line_padding_bytes = 0;
   /// Frame k of a stream is ready frame_interval_ns · (k + 1) after STREAMON.
   std::int64_t frame_interval_ns = 1'000'000;
+  /// STREAMON counts from the last multiple of the interval on CLOCK_MONOTONIC instead, so
+  /// that every device exposes at the same instants, as cameras on one trigger line do, however
+  /// far apart they started (a device that comes back joins the others' phase).
+  bool shared_trigger = false;
   /// Timestamps on CLOCK_MONOTONIC (flag TIMESTAMP_MONOTONIC) or on a clock of the device's
   /// own, CLOCK_MONOTONIC + raw_clock_offset_ns (flag TIMESTAMP_UNKNOWN).
   bool monotonic_timestamps = true;
@@ -83,8 +87,14 @@ class V4l2DeviceModel final : public V4l2Io {
   /// ENODEV from every ioctl and mmap afterwards, POLLERR | POLLHUP from poll; waiting calls
   /// wake up. Mappings stay valid until munmap, as with a real driver.
   void unplug(const std::string& path);
+  /// Plugs an unplugged device in again, as a new device: the power-up format, no buffers,
+  /// sequence from 0. False (still unplugged) while a descriptor of the old one is open, as a
+  /// kernel keeps the old node until its last close.
+  bool replug(const std::string& path);
   /// The frames the device delivered (DQBUF) since it was added.
   std::vector<DeliveredFrame> delivered(const std::string& path) const;
+  /// delivered(path).size() without the copy.
+  std::size_t deliveredCount(const std::string& path) const;
   /// The frame interval the device runs at now, ns.
   std::int64_t frameIntervalNs(const std::string& path) const;
   /// The format the device is set to now.

@@ -5,7 +5,12 @@
 //   FTMODEL_LINE_PADDING, FTMODEL_GAP=<delivery index>:<frames lost>,
 //   FTMODEL_UNPLUG_AFTER=<frames> (unplugs once that many frames were delivered),
 //   FTMODEL_PAUSE=<device>:<frames>:<ms> (/dev/video-ftmodel<device> delivers nothing for <ms>
-//   once it delivered <frames> frames; the others run on).
+//   once it delivered <frames> frames; the others run on),
+//   FTMODEL_SHARED_TRIGGER=1 (every device's frames on the multiples of the interval on
+//   CLOCK_MONOTONIC, as on one trigger line),
+//   FTMODEL_REPLUG=<device>:<frames>:<ms>:<cycles> (/dev/video-ftmodel<device> is unplugged each
+//   time it delivered <frames> frames since it was plugged in, and comes back at the first
+//   open() at least <ms> later, <cycles> times; opens before that fail with ENOENT).
 #include <dlfcn.h>
 #include <fcntl.h>
 #include <poll.h>
@@ -21,6 +26,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
+#include <mutex>
 #include <string>
 
 #include "device_model.hpp"
@@ -51,6 +58,7 @@ V4l2DeviceModel& model() {
     }
     config.frame_interval_ns = envNumber("FTMODEL_INTERVAL_US", 1000) * 1000;
     config.line_padding_bytes = static_cast<std::uint32_t>(envNumber("FTMODEL_LINE_PADDING", 0));
+    config.shared_trigger = envNumber("FTMODEL_SHARED_TRIGGER", 0) != 0;
     if (const char* gap = std::getenv("FTMODEL_GAP"); gap != nullptr) {
       char* rest = nullptr;
       const long index = std::strtol(gap, &rest, 10);
@@ -85,6 +93,72 @@ void unplugWhenDue() {
   if (unplug_after < 0) return;
   const std::string path = std::string(kPathPrefix) + "0";
   if (static_cast<long>(model().delivered(path).size()) >= unplug_after) model().unplug(path);
+}
+
+/// FTMODEL_REPLUG's cycle: unplugged after every `frames` delivered, back `absent_ns` later.
+struct ReplugCycle {
+  std::string path;
+  long frames = -1;
+  std::int64_t absent_ns = 0;
+  long cycles = 0;
+
+  std::mutex mutex;
+  long done = 0;
+  std::size_t plugged_at_frame = 0;
+  bool unplugged = false;
+  std::int64_t unplugged_ns = 0;
+};
+
+std::int64_t monotonicNs() {
+  timespec now{};
+  clock_gettime(CLOCK_MONOTONIC, &now);
+  return static_cast<std::int64_t>(now.tv_sec) * 1'000'000'000 + now.tv_nsec;
+}
+
+ReplugCycle& replugCycle() {
+  static ReplugCycle* cycle = [] {
+    auto* created = new ReplugCycle();  // never freed, as the model
+    if (const char* text = std::getenv("FTMODEL_REPLUG"); text != nullptr) {
+      char* rest = nullptr;
+      const long device = std::strtol(text, &rest, 10);
+      long fields[3] = {-1, 0, 0};
+      for (long& field : fields)
+        if (rest != nullptr && *rest == ':') field = std::strtol(rest + 1, &rest, 10);
+      created->path = kPathPrefix + std::to_string(device);
+      created->frames = fields[0];
+      created->absent_ns = fields[1] * 1'000'000;
+      created->cycles = fields[2];
+    }
+    return created;
+  }();
+  return *cycle;
+}
+
+void unplugForCycleWhenDue() {
+  ReplugCycle& cycle = replugCycle();
+  if (cycle.frames < 0) return;
+  std::lock_guard lock(cycle.mutex);
+  if (cycle.unplugged || cycle.done >= cycle.cycles) return;
+  if (model().deliveredCount(cycle.path) < cycle.plugged_at_frame + static_cast<std::size_t>(cycle.frames)) return;
+  model().unplug(cycle.path);
+  cycle.unplugged = true;
+  cycle.unplugged_ns = monotonicNs();
+}
+
+void replugForCycleWhenDue(const char* path) {
+  ReplugCycle& cycle = replugCycle();
+  if (cycle.frames < 0 || cycle.path != path) return;
+  std::lock_guard lock(cycle.mutex);
+  if (!cycle.unplugged || monotonicNs() - cycle.unplugged_ns < cycle.absent_ns) return;
+  if (!model().replug(cycle.path)) return;
+  cycle.unplugged = false;
+  ++cycle.done;
+  cycle.plugged_at_frame = model().deliveredCount(cycle.path);
+}
+
+int openModel(const char* path, int flags) {
+  replugForCycleWhenDue(path);
+  return model().open(path, flags);
 }
 
 bool isModelPath(const char* path) {
@@ -182,7 +256,7 @@ __attribute__((visibility("default"))) int open(const char* path, int flags, ...
   va_start(args, flags);
   const int mode = modeOf(flags, args);
   va_end(args);
-  if (isModelPath(path)) return model().open(path, flags);
+  if (isModelPath(path)) return openModel(path, flags);
   return next<int (*)(const char*, int, ...)>("open")(path, flags, mode);
 }
 
@@ -191,17 +265,17 @@ __attribute__((visibility("default"))) int open64(const char* path, int flags, .
   va_start(args, flags);
   const int mode = modeOf(flags, args);
   va_end(args);
-  if (isModelPath(path)) return model().open(path, flags);
+  if (isModelPath(path)) return openModel(path, flags);
   return next<int (*)(const char*, int, ...)>("open64")(path, flags, mode);
 }
 
 __attribute__((visibility("default"))) int __open_2(const char* path, int flags) {
-  if (isModelPath(path)) return model().open(path, flags);
+  if (isModelPath(path)) return openModel(path, flags);
   return next<int (*)(const char*, int)>("__open_2")(path, flags);
 }
 
 __attribute__((visibility("default"))) int __open64_2(const char* path, int flags) {
-  if (isModelPath(path)) return model().open(path, flags);
+  if (isModelPath(path)) return openModel(path, flags);
   return next<int (*)(const char*, int)>("__open64_2")(path, flags);
 }
 
@@ -210,7 +284,7 @@ __attribute__((visibility("default"))) int openat(int dirfd, const char* path, i
   va_start(args, flags);
   const int mode = modeOf(flags, args);
   va_end(args);
-  if (isModelPath(path)) return model().open(path, flags);
+  if (isModelPath(path)) return openModel(path, flags);
   return next<int (*)(int, const char*, int, ...)>("openat")(dirfd, path, flags, mode);
 }
 
@@ -219,7 +293,7 @@ __attribute__((visibility("default"))) int openat64(int dirfd, const char* path,
   va_start(args, flags);
   const int mode = modeOf(flags, args);
   va_end(args);
-  if (isModelPath(path)) return model().open(path, flags);
+  if (isModelPath(path)) return openModel(path, flags);
   return next<int (*)(int, const char*, int, ...)>("openat64")(dirfd, path, flags, mode);
 }
 
@@ -276,7 +350,10 @@ __attribute__((visibility("default"))) int ioctl(int fd, unsigned long request, 
   va_end(args);
   if (isModelFd(fd)) {
     const int result = model().ioctl(fd, request, arg);
-    if (request == VIDIOC_DQBUF && result == 0) unplugWhenDue();
+    if (request == VIDIOC_DQBUF && result == 0) {
+      unplugWhenDue();
+      unplugForCycleWhenDue();
+    }
     return result;
   }
   return next<int (*)(int, unsigned long, void*)>("ioctl")(fd, request, arg);

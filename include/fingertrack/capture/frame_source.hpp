@@ -43,7 +43,8 @@ enum class GrabStatus {
   kTimeout,
   /// An offline source has no more frames (the daemon exits 0).
   kEndOfData,
-  /// The device went away (unplugged, ENODEV, stream error); the stream delivers nothing more.
+  /// The device went away (unplugged, ENODEV, stream error); the stream delivers nothing more
+  /// until reconnect() succeeds.
   kDeviceLost,
 };
 
@@ -54,6 +55,27 @@ TimeNs monotonicNowNs() noexcept;
 /// CLOCK_REALTIME − CLOCK_MONOTONIC now, ns (the wall offset of live sources), read between
 /// two monotonic reads so that the pair is consistent.
 TimeNs wallMinusMonotonicNs() noexcept;
+
+/// Frame numbers across a reconnect. A camera that comes back numbers its frames from its own
+/// start again; this goes on from the last number given out, advanced by the frame periods that
+/// passed (the period of the last frames before the loss), as if the camera had kept exposing:
+/// the offsets between the cameras' numbers, which the pairer checks for slips, stay as they
+/// were. Those frames are not drops (nobody captured them) and are not counted as such.
+class SequenceContinuation {
+ public:
+  /// The number to give a frame that the device numbered `device_sequence`, at t_ns.
+  std::int64_t next(std::int64_t device_sequence, TimeNs t_ns) noexcept;
+  /// The device was reopened: its next frame starts a new count.
+  void resume() noexcept { resumed_ = true; }
+
+ private:
+  bool resumed_ = false;
+  bool have_last_ = false;
+  std::int64_t offset_ = 0;
+  std::int64_t last_ = 0;
+  TimeNs last_t_ns_ = 0;
+  TimeNs period_ns_ = 0;
+};
 
 /// Cumulative counters of one camera, for FINGERTRACK_STATUS.
 struct CameraStats {
@@ -77,6 +99,14 @@ class CameraStream {
   virtual CameraStats stats() const noexcept = 0;
   /// For logs and status: "sim:0", "aravis:Fake_0 (127.0.0.1)", "v4l2:/dev/video0".
   virtual std::string name() const = 0;
+  /// After kDeviceLost: releases whatever the lost device still holds and opens it again with
+  /// the settings start() applied; true when it streams again. False while the device is still
+  /// absent or refuses (try again later), after stop(), and always for offline sources. Called
+  /// from the camera's capture thread, never concurrently with its grab(); it may block for the
+  /// device's own timeouts (a GigE camera that does not answer: about a second). Sequence
+  /// numbers and stats() go on from where they were; frames missed while the device was away
+  /// are not counted as dropped.
+  virtual bool reconnect() noexcept = 0;
 };
 
 class FrameSource {

@@ -57,6 +57,13 @@ struct DaemonConfig {
   /// the status naming it goes out at once, and the filter coasts on prediction until it is back.
   double stall_periods = 3.0;
   double stall_min_ms = 30.0;
+  /// A lost camera is reopened after reconnect_initial_ms, then at doubling intervals up to
+  /// reconnect_max_ms, until it streams again or the daemon stops.
+  double reconnect_initial_ms = 100.0;
+  double reconnect_max_ms = 2000.0;
+  /// The daemon exits 1 once every camera has been lost for this long at the same time (a
+  /// supervisor may then restart it); 0 = as soon as every camera is lost.
+  double devices_lost_exit_ms = 10000.0;
 
   /// Learn static reflections for this long at start while no glove is seen; 0 = off.
   double mask_learn_s = 0.0;

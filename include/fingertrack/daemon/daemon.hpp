@@ -25,7 +25,7 @@ std::unique_ptr<FrameSource> openSource(const DaemonConfig& config, int camera_c
 enum class DaemonExit {
   /// Signal, run_seconds reached, or the end of offline data.
   kStopped = 0,
-  /// Every camera went away.
+  /// Every camera stayed lost for pipeline.devices_lost_exit_ms at the same time.
   kDevicesLost = 1,
 };
 
@@ -62,7 +62,8 @@ class Daemon {
   Daemon(const Daemon&) = delete;
   Daemon& operator=(const Daemon&) = delete;
 
-  /// Runs until `stop` is set, the data ends, run_seconds pass or every camera is lost.
+  /// Runs until `stop` is set, the data ends, run_seconds pass or every camera stays lost for
+  /// pipeline.devices_lost_exit_ms (a lost camera is reopened meanwhile, with backoff).
   /// `live_status` prints a one-line status to stdout about ten times a second.
   DaemonExit run(const std::atomic<bool>& stop, bool live_status);
 
