@@ -40,3 +40,6 @@ add_test(NAME publish_python_extrapolation
          COMMAND ${FT_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/pose_extrapolation_test.py
                  ${FT_LCM_PYTHON_DIR})
 set_tests_properties(publish_python_extrapolation PROPERTIES TIMEOUT 60)
+
+# Its own binary, outside the TSan build: its death tests cap the child's address space.
+ft_add_test(publish_recorded_blobs_test SOURCES recorded_blobs_test.cpp DEPS ft_publish)

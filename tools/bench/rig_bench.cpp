@@ -1,6 +1,5 @@
 #include "rig_bench.hpp"
 
-#include <lcm/eventlog.h>
 #include <lcm/lcm.h>
 #include <stdlib.h>
 #include <unistd.h>
@@ -21,6 +20,7 @@
 #include "fingertrack/evaluation/accuracy.hpp"
 #include "fingertrack/pose_t.hpp"
 #include "fingertrack/publish/messages.hpp"
+#include "fingertrack/publish/recorded_blobs.hpp"
 #include "fingertrack/status_t.hpp"
 
 namespace fingertrack::bench {
@@ -92,19 +92,14 @@ class RigSubscriber {
 
 /// Sets recorded by the daemon whose cameras' frames are not the same served frame.
 void checkPairing(const std::string& record_file, RigBenchResult& r) {
-  lcm_eventlog_t* log = lcm_eventlog_create(record_file.c_str(), "r");
-  if (log == nullptr) throw InputError(record_file, "", "", "the daemon's record cannot be read");
-  blobs_t blobs;
-  while (lcm_eventlog_event_t* event = lcm_eventlog_read_next_event(log)) {
-    if (std::string(event->channel, static_cast<std::size_t>(event->channellen)) == kBlobsChannel &&
-        blobs.decode(event->data, 0, static_cast<int>(event->datalen)) >= 0 && blobs.camera_count == 2) {
+  forEachRecordedBlobs(record_file, [&r](const blobs_t& blobs) {
+    if (blobs.camera_count == 2) {
       ++r.sets_checked;
       // Equal block ids are the same served frame, hence the same device timestamp.
       r.sets_mispaired += blobs.cameras[0].sequence != blobs.cameras[1].sequence ? 1 : 0;
     }
-    lcm_eventlog_free_event(event);
-  }
-  lcm_eventlog_destroy(log);
+    return true;
+  });
 }
 
 }  // namespace

@@ -1,11 +1,10 @@
 #include "blobs_log.hpp"
 
-#include <lcm/eventlog.h>
-
 #include <filesystem>
 #include <string_view>
 
 #include "fingertrack/core/input_error.hpp"
+#include "fingertrack/publish/recorded_blobs.hpp"
 
 namespace fingertrack::calibration {
 
@@ -49,22 +48,18 @@ void BlobsLogWriter::write(const BlobFrame& frame, std::int64_t sequence) {
 
 void forEachRecordedFrame(const std::string& path, const std::string& option,
                           const std::function<bool(TimeNs, std::span<const std::vector<Blob>>)>& visit) {
-  lcm_eventlog_t* log = lcm_eventlog_create(path.c_str(), "r");
-  if (log == nullptr) throw InputError("command line", option, "blobs:" + path, "cannot be read as an LCM log");
-  blobs_t message{};
   std::vector<std::vector<Blob>> blobs;
-  bool more = true;
-  while (more) {
-    lcm_eventlog_event_t* event = lcm_eventlog_read_next_event(log);
-    if (event == nullptr) break;
-    if (std::string_view(event->channel, static_cast<std::size_t>(event->channellen)) == kBlobsChannel &&
-        message.decode(event->data, 0, static_cast<int>(event->datalen)) > 0) {
+  try {
+    forEachRecordedBlobs(path, [&](const blobs_t& message) {
       fromBlobs(message, blobs);
-      more = visit(message.t_ns, blobs);
-    }
-    lcm_eventlog_free_event(event);
+      return visit(message.t_ns, blobs);
+    });
+  } catch (const InputError& error) {
+    // Only the log's own errors name the option; the visitor's already do.
+    if (error.file() != path) throw;
+    throw InputError("command line", option, "blobs:" + path,
+                     error.key().empty() ? error.rule() : error.key() + " = " + error.value() + ": " + error.rule());
   }
-  lcm_eventlog_destroy(log);
 }
 
 std::vector<BlobFrame> readBlobFrames(const std::string& path, const std::string& option) {
