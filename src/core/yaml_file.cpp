@@ -1,9 +1,10 @@
 #include "fingertrack/core/yaml_file.hpp"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
-#include <iterator>
 #include <regex>
+#include <string_view>
 
 #include <opencv2/core.hpp>
 
@@ -23,6 +24,71 @@ std::string describeNode(const cv::FileNode& node) {
   return "(unreadable)";
 }
 
+/// The header's rules on structure and nesting, which cv::FileStorage does not keep (it hangs or
+/// recurses instead).
+void checkBeforeParsing(const std::string& path, const std::string& text) {
+  bool content_seen = false;
+  int document_end_line = 0;
+  int flow_depth = 0;
+  int line_number = 0;
+  for (std::size_t start = 0; start < text.size();) {
+    std::size_t end = text.find('\n', start);
+    if (end == std::string::npos) end = text.size();
+    std::string_view line(text.data() + start, end - start);
+    start = end + 1;
+    ++line_number;
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    auto fail = [&](const std::string& rule) {
+      constexpr std::size_t kShown = 40;
+      const std::string shown(line.substr(0, kShown));
+      throw InputError(path, "line " + std::to_string(line_number),
+                       "'" + shown + (line.size() > kShown ? "...'" : "'"), rule);
+    };
+    auto blankOrComment = [](std::string_view rest) {
+      const std::size_t first = rest.find_first_not_of(' ');
+      return first == std::string_view::npos || rest[first] == '#';
+    };
+    if (blankOrComment(line)) continue;
+    if (document_end_line > 0)
+      fail("follows the end of the document ('...' on line " + std::to_string(document_end_line) +
+           "); one document per file");
+    if (line.rfind("---", 0) == 0) {
+      if (content_seen) fail("starts a second document; one document per file");
+      if (!blankOrComment(line.substr(3))) fail("a document start '---' must stand alone on its line");
+      continue;
+    }
+    if (line.rfind("...", 0) == 0) {
+      if (!blankOrComment(line.substr(3))) fail("a document end '...' must stand alone on its line");
+      document_end_line = line_number;
+      continue;
+    }
+    if (!content_seen) {
+      if (line.front() == '%') continue;  // a directive
+      if (line.front() == ' ') fail("the top-level keys must start at column 0");
+      if (line.front() == '[' || line.front() == '{' || line.front() == '-')
+        fail("the top level must be a map of keys");
+      content_seen = true;
+    }
+    // Quoted text holds no nesting; quotes do not span lines here (OpenCV's strings cannot).
+    char quote = 0;
+    for (std::size_t i = 0; i < line.size(); ++i) {
+      const char c = line[i];
+      if (quote != 0) {
+        if (c == quote) quote = 0;
+      } else if (c == '"' || c == '\'') {
+        quote = c;
+      } else if (c == '#' && (i == 0 || line[i - 1] == ' ')) {
+        break;
+      } else if (c == '[' || c == '{') {
+        if (++flow_depth > kMaxYamlFlowNesting)
+          fail("nests [ ] and { } more than " + std::to_string(kMaxYamlFlowNesting) + " deep");
+      } else if ((c == ']' || c == '}') && flow_depth > 0) {
+        --flow_depth;
+      }
+    }
+  }
+}
+
 bool isOpenCvMatrix(const cv::FileNode& node) {
   return node.isMap() && !node["rows"].empty() && !node["cols"].empty() && !node["data"].empty();
 }
@@ -39,7 +105,17 @@ YamlMap YamlMap::openFile(const std::string& path) {
   shared->file = path;
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, "", "", "cannot be opened (missing or unreadable file)");
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // One byte more than the limit is enough to refuse a file without reading all of it.
+  std::string text(kMaxYamlFileBytes + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  if (text.size() > kMaxYamlFileBytes) {
+    std::error_code error;
+    const std::uintmax_t size = std::filesystem::file_size(path, error);
+    throw InputError(path, "size", (error ? "over " + std::to_string(kMaxYamlFileBytes) : std::to_string(size)) + " bytes",
+                     "must be at most " + std::to_string(kMaxYamlFileBytes) + " bytes (a YAML file of fingertrack's)");
+  }
+  checkBeforeParsing(path, text);
   // OpenCV insists on its "%YAML:1.0" directive; people write plain YAML, so supply it.
   const bool directive_added = text.rfind("%YAML", 0) != 0;
   if (directive_added) text.insert(0, "%YAML:1.0\n");

@@ -2,6 +2,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -74,6 +76,73 @@ TEST(YamlMap, NamesTheLineOfASyntaxErrorInTheUsersOwnNumbering) {
       EXPECT_NE(std::string(e.what()).find("is not valid YAML"), std::string::npos) << e.what();
     }
   }
+}
+
+/// The InputError that opening the file throws, or a test failure.
+InputError openError(const std::string& path) {
+  try {
+    YamlMap::openFile(path);
+  } catch (const InputError& e) {
+    return e;
+  }
+  ADD_FAILURE() << path << " was opened";
+  return InputError("", "", "", "");
+}
+
+// Each of these made cv::FileStorage loop forever (found by fuzz_glove and fuzz_calibration,
+// minimised; the whole inputs are in tests/fuzz/corpus/*/timeout-opencv-second-document). The
+// rule that refuses each is the one that keeps OpenCV's parser away from its second-document loop.
+TEST(YamlMap, InputsThatHangOpenCvsParserAreRefusedFirst) {
+  struct Case {
+    std::string body, key, rule;
+  };
+  const std::vector<Case> cases{
+      {"----j\n%YA-\n0", "line 1", "a document start '---' must stand alone on its line"},
+      {" L:0\n\xc1---\n#", "line 1", "the top-level keys must start at column 0"},
+      {"a: 1\n...\n-x\n", "line 3", "follows the end of the document ('...' on line 2); one document per file"},
+  };
+  for (const Case& c : cases) {
+    const InputError e = openError(writeTemp("hang", c.body));
+    EXPECT_EQ(e.key(), c.key) << e.what();
+    EXPECT_EQ(e.rule(), c.rule) << e.what();
+    EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos) << e.what();
+  }
+}
+
+TEST(YamlMap, OneDocumentWithItsMarkersAndTrailingCommentsIsRead) {
+  const YamlMap file = YamlMap::openFile(writeTemp("markers", "%YAML:1.0\n--- # start\na: 1\n...\n# the end\n\n"));
+  EXPECT_EQ(file.integer("a"), 1);
+  const InputError second = openError(writeTemp("second", "a: 1\n---\nb: 2\n"));
+  EXPECT_EQ(second.key(), "line 2");
+  EXPECT_EQ(second.rule(), "starts a second document; one document per file");
+  EXPECT_EQ(openError(writeTemp("flow_root", "{a: 1}\n")).rule(), "the top level must be a map of keys");
+}
+
+TEST(YamlMap, AFileOverTheSizeLimitIsRefusedOneAtTheLimitIsRead) {
+  const std::string key = "a: 1\n";
+  std::string body = key + std::string(kMaxYamlFileBytes - key.size() - 1, '#') + "\n";
+  ASSERT_EQ(body.size(), kMaxYamlFileBytes);
+  EXPECT_EQ(YamlMap::openFile(writeTemp("at_limit", body)).integer("a"), 1);
+  body += "\n";
+  const std::string path = writeTemp("over_limit", body);
+  const InputError e = openError(path);
+  EXPECT_EQ(e.file(), path);
+  EXPECT_EQ(e.key(), "size");
+  EXPECT_EQ(e.value(), std::to_string(kMaxYamlFileBytes + 1) + " bytes");
+  EXPECT_EQ(e.rule(), "must be at most 1048576 bytes (a YAML file of fingertrack's)");
+}
+
+TEST(YamlMap, FlowNestingBeyondTheLimitIsRefusedQuotedBracketsDoNotCount) {
+  auto nested = [](int depth) {
+    return "a: " + std::string(static_cast<std::size_t>(depth), '[') + "1" +
+           std::string(static_cast<std::size_t>(depth), ']') + "\n";
+  };
+  EXPECT_NO_THROW(YamlMap::openFile(writeTemp("nest_ok", nested(kMaxYamlFlowNesting))));
+  const InputError e = openError(writeTemp("nest_deep", "b: 2\n" + nested(kMaxYamlFlowNesting + 1)));
+  EXPECT_EQ(e.key(), "line 2");
+  EXPECT_EQ(e.rule(), "nests [ ] and { } more than 32 deep");
+  const std::string quoted = "a: \"" + std::string(40, '[') + "\"  # " + std::string(40, '{') + "\n";
+  EXPECT_EQ(YamlMap::openFile(writeTemp("nest_quoted", quoted)).text("a"), std::string(40, '['));
 }
 
 TEST(YamlWriter, RoundTripsMatrices) {

@@ -3,6 +3,16 @@
 // reads can also be read by cv::FileStorage in any application. Reads are strict: a missing
 // required key, a value of the wrong type and a key nobody asked for are all errors naming the
 // file, the key, the value and the rule.
+//
+// Before a file reaches cv::FileStorage it must pass checks of our own, each refusal one InputError
+// line: OpenCV's parser loops forever on some small inputs (found by fuzzing: a second document
+// after the first collection whose start it skips blindly, e.g. "a: 1\n...\n-x"), recurses once
+// per nesting level, and reads whatever size it is given. So a file must
+//   - be at most kMaxYamlFileBytes long (fingertrack's files are a few kB);
+//   - hold one document whose top level is a block map starting at column 0 (a "---" line, if
+//     any, holds nothing else but a comment), with nothing but comments after a "..." line;
+//   - nest flow collections ([ ] and { }) at most kMaxYamlFlowNesting deep.
+#include <cstddef>
 #include <memory>
 #include <optional>
 #include <set>
@@ -13,6 +23,9 @@
 #include <opencv2/core/persistence.hpp>
 
 namespace fingertrack {
+
+inline constexpr std::size_t kMaxYamlFileBytes = 1 << 20;
+inline constexpr int kMaxYamlFlowNesting = 32;
 
 /// A map node of a YAML file being read. Keys are reported with their full dotted path.
 class YamlMap {
