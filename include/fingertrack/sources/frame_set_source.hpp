@@ -50,8 +50,8 @@ class FrameSetSource : public FrameSource {
   bool stopped_ = false;
   std::int64_t sets_delivered_ = 0;
   TimeNs first_set_t_ns_ = 0;
-  /// Host CLOCK_MONOTONIC when the current set was handed out (after pacing).
-  TimeNs set_started_ns_ = 0;
+  /// Paced: when the current set is due on the host's steady (CLOCK_MONOTONIC) clock.
+  std::chrono::steady_clock::time_point set_due_;
   std::chrono::steady_clock::time_point first_set_host_;
 };
 
