@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 
-#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
 namespace fingertrack {
@@ -59,6 +59,27 @@ std::optional<Vec3> linearTriangulation(const Rig& rig,
   return Vec3(homogeneous.head<3>() / homogeneous.w());
 }
 
+/// The Gauss-Newton step of the normal equations, by the adjugate of the 3×3 normal matrix;
+/// false when it is ill-conditioned (the depth along the rays is unobservable). For a positive
+/// definite matrix λ_min / λ_max ≥ det / trace³, so the test below bounds the conditioning.
+bool gaussNewtonStep(const Mat3& normal_matrix, const Vec3& gradient, Vec3& step) {
+  const Mat3& h = normal_matrix;
+  const double c00 = h(1, 1) * h(2, 2) - h(1, 2) * h(1, 2);
+  const double c01 = h(0, 2) * h(1, 2) - h(0, 1) * h(2, 2);
+  const double c02 = h(0, 1) * h(1, 2) - h(0, 2) * h(1, 1);
+  const double c11 = h(0, 0) * h(2, 2) - h(0, 2) * h(0, 2);
+  const double c12 = h(0, 1) * h(0, 2) - h(0, 0) * h(1, 2);
+  const double c22 = h(0, 0) * h(1, 1) - h(0, 1) * h(0, 1);
+  const double determinant = h(0, 0) * c00 + h(0, 1) * c01 + h(0, 2) * c02;
+  const double trace = h.trace();
+  if (!(determinant > kMinNormalMatrixConditioning * trace * trace * trace)) return false;
+  const Vec3& g = gradient;
+  step = Vec3(c00 * g.x() + c01 * g.y() + c02 * g.z(), c01 * g.x() + c11 * g.y() + c12 * g.z(),
+              c02 * g.x() + c12 * g.y() + c22 * g.z()) /
+         -determinant;
+  return step.allFinite();
+}
+
 double cameraDepth(const Pose3& T_cam_world, const Vec3& p_world) {
   return T_cam_world.linear().row(2).dot(p_world) + T_cam_world.translation().z();
 }
@@ -85,22 +106,34 @@ void undistortPoints(const CameraModel& camera, std::span<const Vec2> pixels,
   }
 }
 
-std::optional<double> epipolarDistancePx(const CameraModel& camera_b, const Mat3& essential_ab,
-                                         const ImagePoint& point_a, const ImagePoint& point_b) {
-  const Vec3 line = essential_ab * point_a.normalized.homogeneous();
-  const double line_norm = line.head<2>().norm();
-  if (!(line_norm > 0.0)) return std::nullopt;
-  const double distance_normalized = line.dot(point_b.normalized.homogeneous()) / line_norm;
+namespace {
 
+/// d pixel / d normalised point of `camera` at `normalized`: diag(f) · d distort.
+Mat2 pixelJacobian(const CameraModel& camera, const Vec2& normalized) {
+  Mat2 d_distorted_d_normalized;
+  camera.distort(normalized, &d_distorted_d_normalized);
+  Mat2 d_pixel_d_normalized = d_distorted_d_normalized;
+  d_pixel_d_normalized.row(0) *= camera.intrinsics().fx_px;
+  d_pixel_d_normalized.row(1) *= camera.intrinsics().fy_px;
+  return d_pixel_d_normalized;
+}
+
+/// The epipolar line of a point of a in normalised coordinates of b, with the norm of its
+/// normal; false when it is undefined (the point at the epipole).
+bool epipolarLine(const Mat3& essential_ab, const ImagePoint& point_a, Vec3& line,
+                  double& line_norm) {
+  line = essential_ab * point_a.normalized.homogeneous();
+  line_norm = line.head<2>().norm();
+  return line_norm > 0.0;
+}
+
+std::optional<double> distanceFromLinePx(const Vec3& line, double line_norm,
+                                         const Mat2& d_pixel_d_normalized,
+                                         const ImagePoint& point_b) {
+  const double distance_normalized = line.dot(point_b.normalized.homogeneous()) / line_norm;
   // The line is straight in normalised coordinates but curved in pixels. Locally, pixel offsets
   // are J·(normalised offsets) with J = diag(f)·d distort; the pixel distance from the curve is
   // the offset's component normal to the curve's tangent J·t: |d|·|det J| / |J·t|.
-  Mat2 d_distorted_d_normalized;
-  camera_b.distort(point_b.normalized, &d_distorted_d_normalized);
-  const CameraIntrinsics& intrinsics = camera_b.intrinsics();
-  Mat2 d_pixel_d_normalized = d_distorted_d_normalized;
-  d_pixel_d_normalized.row(0) *= intrinsics.fx_px;
-  d_pixel_d_normalized.row(1) *= intrinsics.fy_px;
   const Vec2 tangent(-line.y() / line_norm, line.x() / line_norm);
   const double tangent_px = (d_pixel_d_normalized * tangent).norm();
   if (!(tangent_px > 0.0)) return std::nullopt;
@@ -108,6 +141,148 @@ std::optional<double> epipolarDistancePx(const CameraModel& camera_b, const Mat3
       std::abs(distance_normalized) * std::abs(d_pixel_d_normalized.determinant()) / tangent_px;
   if (!std::isfinite(distance_px)) return std::nullopt;
   return distance_px;
+}
+
+}  // namespace
+
+std::optional<double> epipolarDistancePx(const CameraModel& camera_b, const Mat3& essential_ab,
+                                         const ImagePoint& point_a, const ImagePoint& point_b) {
+  Vec3 line;
+  double line_norm = 0.0;
+  if (!epipolarLine(essential_ab, point_a, line, line_norm)) return std::nullopt;
+  return distanceFromLinePx(line, line_norm, pixelJacobian(camera_b, point_b.normalized),
+                            point_b);
+}
+
+StereoPairGeometry::StereoPairGeometry(const Rig& rig, CameraIndex a, CameraIndex b)
+    : camera_a(a), camera_b(b) {
+  if (a == b || a < 0 || b < 0 || a >= rig.cameraCount() || b >= rig.cameraCount()) return;
+  model_a = rig.camera(a).model;
+  model_b = rig.camera(b).model;
+  T_world_cama = rig.camera(a).T_world_cam;
+  T_cama_world = T_world_cama.inverse(Eigen::Isometry);
+  T_camb_world = rig.camera(b).T_world_cam.inverse(Eigen::Isometry);
+  T_camb_cama = T_camb_world * T_world_cama;
+  R_cama_camb = T_camb_cama.linear().transpose();
+  centre_b_cama = -(R_cama_camb * T_camb_cama.translation());
+  essential_ab = rig.essential(a, b);
+  const double baseline_length = T_camb_cama.translation().norm();
+  if (!(baseline_length > 0.0) || !std::isfinite(baseline_length)) return;
+  const Vec3 baseline = T_camb_cama.translation() / baseline_length;
+  pencil_u = baseline.unitOrthogonal();
+  pencil_v = baseline.cross(pencil_u);
+  valid = true;
+}
+
+namespace {
+
+/// Rays meeting at less than this angle (its sine) have no useful intersection: at a 0.1 m
+/// baseline they cross beyond 10⁵ m.
+constexpr double kMinRaySine = 1e-6;
+/// A refinement step shorter than this (metres) has converged: five orders of magnitude below
+/// the triangulation noise of 0.1 mm and more.
+constexpr double kTwoViewConvergedStep = 1e-9;
+
+/// Normal equations of the pixel reprojection error of both views at `p_cama` (camera a's
+/// frame). False when the point is behind (or on) either camera.
+bool accumulateTwoView(const StereoPairGeometry& pair, const ImagePoint& point_a,
+                       const ImagePoint& point_b, const Vec3& p_cama, Mat3& normal_matrix,
+                       Vec3& gradient, double& squared_residual_sum) {
+  Mat23 d_pixel_d_point;
+  const std::optional<Vec2> pixel_a = pair.model_a.project(p_cama, &d_pixel_d_point);
+  if (!pixel_a) return false;
+  const Vec2 residual_a = *pixel_a - point_a.pixel;
+  normal_matrix.noalias() = d_pixel_d_point.transpose() * d_pixel_d_point;
+  gradient.noalias() = d_pixel_d_point.transpose() * residual_a;
+  const std::optional<Vec2> pixel_b =
+      pair.model_b.project(pair.T_camb_cama * p_cama, &d_pixel_d_point);
+  if (!pixel_b) return false;
+  const Vec2 residual_b = *pixel_b - point_b.pixel;
+  const Mat23 d_pixel_d_cama = d_pixel_d_point * pair.T_camb_cama.linear();
+  normal_matrix.noalias() += d_pixel_d_cama.transpose() * d_pixel_d_cama;
+  gradient.noalias() += d_pixel_d_cama.transpose() * residual_b;
+  squared_residual_sum = residual_a.squaredNorm() + residual_b.squaredNorm();
+  return true;
+}
+
+/// Closest point between the ray of a (through the origin of camera a's frame) and the ray of
+/// b, in camera a's frame, with the depths along both rays' z (the optical axes).
+bool rayMidpoint(const StereoPairGeometry& pair, const ImagePoint& point_a,
+                 const ImagePoint& point_b, Vec3& p_cama, double& depth_a, double& depth_b) {
+  const Vec3 ray_a = point_a.normalized.homogeneous();
+  const Vec3 ray_b = pair.R_cama_camb * point_b.normalized.homogeneous();
+  const Vec3& centre_b = pair.centre_b_cama;
+  const double aa = ray_a.squaredNorm();
+  const double bb = ray_b.squaredNorm();
+  const double ab = ray_a.dot(ray_b);
+  const double ac = ray_a.dot(centre_b);
+  const double bc = ray_b.dot(centre_b);
+  // |ray_a × ray_b|² = aa·bb − ab², computed as the cross product to keep its precision.
+  const double determinant = ray_a.cross(ray_b).squaredNorm();
+  if (!(determinant > kMinRaySine * kMinRaySine * aa * bb)) return false;
+  // Ray parameters s, t minimising |s·ray_a − (centre_b + t·ray_b)|²; a ray's z is 1 in its
+  // own camera, so s and t are the depths.
+  depth_a = (bb * ac - ab * bc) / determinant;
+  depth_b = (ab * ac - aa * bc) / determinant;
+  p_cama = 0.5 * (depth_a * ray_a + centre_b + depth_b * ray_b);
+  return p_cama.allFinite();
+}
+
+/// triangulateTwoView; when `depth_a`/`depth_b` limits are given, pairs whose ray midpoint is
+/// far outside them are dropped before any refinement (the caller re-checks the final point).
+std::optional<Vec3> triangulatePair(const StereoPairGeometry& pair, const ImagePoint& point_a,
+                                    const ImagePoint& point_b, double lowest_depth,
+                                    double highest_depth, double* reprojection_rms_px) {
+  if (!pair.valid || !point_a.normalized.allFinite() || !point_a.pixel.allFinite() ||
+      !point_b.normalized.allFinite() || !point_b.pixel.allFinite()) {
+    return std::nullopt;
+  }
+  Vec3 p_cama;
+  double depth_a = 0.0;
+  double depth_b = 0.0;
+  if (!rayMidpoint(pair, point_a, point_b, p_cama, depth_a, depth_b)) return std::nullopt;
+  if (!(depth_a >= lowest_depth && depth_a <= highest_depth && depth_b >= lowest_depth &&
+        depth_b <= highest_depth)) {
+    return std::nullopt;
+  }
+
+  Mat3 normal_matrix;
+  Vec3 gradient;
+  double squared_residual_sum = 0.0;
+  for (int step_count = 0; step_count < kTwoViewRefineSteps; ++step_count) {
+    if (!accumulateTwoView(pair, point_a, point_b, p_cama, normal_matrix, gradient,
+                           squared_residual_sum)) {
+      return std::nullopt;
+    }
+    Vec3 step;
+    if (!gaussNewtonStep(normal_matrix, gradient, step)) return std::nullopt;
+    p_cama += step;
+    if (step.norm() < kTwoViewConvergedStep) break;
+  }
+  // The RMS at the final point needs no Jacobians.
+  const std::optional<Vec2> pixel_a = pair.model_a.project(p_cama);
+  const std::optional<Vec2> pixel_b = pair.model_b.project(pair.T_camb_cama * p_cama);
+  if (!pixel_a || !pixel_b) return std::nullopt;
+  squared_residual_sum =
+      (*pixel_a - point_a.pixel).squaredNorm() + (*pixel_b - point_b.pixel).squaredNorm();
+  const Vec3 p_world = pair.T_world_cama * p_cama;
+  if (!p_world.allFinite() || !std::isfinite(squared_residual_sum)) return std::nullopt;
+  if (reprojection_rms_px != nullptr) *reprojection_rms_px = std::sqrt(0.5 * squared_residual_sum);
+  return p_world;
+}
+
+/// The midpoint's depth may differ from the refined point's; pairs are dropped early only when
+/// the midpoint is this far outside the depth range (as a factor), which the refinement of a
+/// pair inside the band never bridges.
+constexpr double kEarlyDepthFactor = 2.0;
+
+}  // namespace
+
+std::optional<Vec3> triangulateTwoView(const StereoPairGeometry& pair, const ImagePoint& point_a,
+                                       const ImagePoint& point_b, double* reprojection_rms_px) {
+  // Points behind a camera fail in the refinement's projection; nothing is dropped early.
+  constexpr double kUnbounded = std::numeric_limits<double>::infinity();
+  return triangulatePair(pair, point_a, point_b, -kUnbounded, kUnbounded, reprojection_rms_px);
 }
 
 namespace {
@@ -119,114 +294,106 @@ constexpr double kAngleSlack = 1e-9;
 /// A ray of a this close (relative) to the baseline has no defined epipolar plane; it is tested
 /// against every point of b, as before.
 constexpr double kMinPerpendicularFraction = 1e-9;
+/// A point of b whose band reaches planes this far (the sine of the angle) from its own is
+/// entered into every bucket: it lies close to the baseline axis, where the bounds are wide.
+/// Up to there asin(s) ≤ kAsinBound·s (asin(s)/s grows with s; asin(0.5) = π/6).
+constexpr double kMaxBucketedSine = 0.5;
+constexpr double kAsinBound = 1.0472;
 constexpr int kMinBuckets = 16;
 constexpr int kMaxBuckets = 1024;
-constexpr double kPi = 3.14159265358979323846;
 
-/// The pencil of epipolar planes through the baseline, in camera b's frame: a plane is its angle
-/// in [0, π) about the baseline, measured in the basis (u, v) perpendicular to it. Unlike the
-/// epipole's image position this stays defined for a rectified (parallel) rig.
-struct EpipolarPencil {
-  Mat3 R_camb_cama;
-  Vec3 u, v;
-
-  EpipolarPencil(const Rig& rig, CameraIndex a, CameraIndex b) {
-    const Pose3 T_camb_cama =
-        rig.camera(b).T_world_cam.inverse(Eigen::Isometry) * rig.camera(a).T_world_cam;
-    R_camb_cama = T_camb_cama.linear();
-    const Vec3 baseline = T_camb_cama.translation().normalized();
-    u = baseline.unitOrthogonal();
-    v = baseline.cross(u);
+/// Position in [0, 2) of the epipolar plane through the baseline and `direction` (camera b's
+/// frame) in the pencil of planes: a monotone function of the plane's angle θ ∈ [0, π) about the
+/// baseline in the basis (u, v) perpendicular to it, 1 − cos θ / (|cos θ| + sin θ), which needs
+/// no trigonometric call. Unlike the epipole's image position it stays defined for a rectified
+/// (parallel) rig. `pu`, `pv` are the direction's components along u and v.
+double pencilPosition(double pu, double pv) {
+  // A plane is a direction modulo its sign: take the one in the upper half-plane.
+  if (pv < 0.0 || (pv == 0.0 && pu < 0.0)) {
+    pu = -pu;
+    pv = -pv;
   }
+  return 1.0 - pu / (std::abs(pu) + pv);
+}
 
-  /// Angle of the plane through the baseline and `direction` (camera b frame); false when the
-  /// direction is (nearly) along the baseline. `perpendicular` gets its distance from the
-  /// baseline axis.
-  bool angle(const Vec3& direction, double& angle_rad, double& perpendicular) const {
-    const double pu = direction.dot(u);
-    const double pv = direction.dot(v);
-    perpendicular = std::hypot(pu, pv);
-    if (!(perpendicular > kMinPerpendicularFraction * direction.norm())) return false;
-    angle_rad = std::atan2(pv, pu);
-    if (angle_rad < 0.0) angle_rad += kPi;
-    if (angle_rad >= kPi) angle_rad -= kPi;
-    return true;
-  }
-};
+/// Bucket of a pencil position: buckets split [0, 2) evenly.
+int pencilBucket(double position, int buckets) {
+  const int bucket = static_cast<int>(position * (0.5 * buckets));
+  return std::clamp(bucket, 0, buckets - 1);
+}
 
-/// Smallest singular value of the pixel-per-normalised Jacobian of camera b at `point`: the
-/// pixel distance epipolarDistancePx reports is at least this times the normalised distance.
-double minPixelScale(const CameraModel& camera, const ImagePoint& point) {
-  Mat2 d_distorted_d_normalized;
-  camera.distort(point.normalized, &d_distorted_d_normalized);
-  Mat2 jacobian = d_distorted_d_normalized;
-  jacobian.row(0) *= camera.intrinsics().fx_px;
-  jacobian.row(1) *= camera.intrinsics().fy_px;
+/// σ_max² of a 2×2 matrix. With |det| = σ_min·σ_max it bounds the pixel distance that
+/// distanceFromLinePx reports from below by σ_min times the normalised distance.
+double largestSingularValueSquared(const Mat2& jacobian) {
   const double frobenius_squared = jacobian.squaredNorm();
-  const double determinant = std::abs(jacobian.determinant());
-  const double largest = std::sqrt(
-      0.5 * (frobenius_squared +
-             std::sqrt(std::max(0.0, frobenius_squared * frobenius_squared -
-                                         4.0 * determinant * determinant))));
-  return largest > 0.0 ? determinant / largest : 0.0;
+  const double determinant = jacobian.determinant();
+  return 0.5 * (frobenius_squared +
+                std::sqrt(std::max(0.0, frobenius_squared * frobenius_squared -
+                                            4.0 * determinant * determinant)));
 }
 
-int wrapBucket(long bucket, int buckets) {
-  const long wrapped = bucket % buckets;
-  return static_cast<int>(wrapped < 0 ? wrapped + buckets : wrapped);
-}
-
-void findCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
-                    std::span<const ImagePoint> points_a, std::span<const ImagePoint> points_b,
-                    const std::uint8_t* usable_a, const std::uint8_t* usable_b,
-                    const EpipolarOptions& options, StereoScratch& scratch,
-                    std::vector<StereoCandidate>& out) {
+void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> points_a,
+                    std::span<const ImagePoint> points_b, const std::uint8_t* usable_a,
+                    const std::uint8_t* usable_b, const EpipolarOptions& options,
+                    StereoScratch& scratch, std::vector<StereoCandidate>& out) {
   out.clear();
-  if (a == b || a < 0 || b < 0 || a >= rig.cameraCount() || b >= rig.cameraCount()) return;
-  if (points_a.empty() || points_b.empty()) return;
-  const Mat3 essential_ab = rig.essential(a, b);
-  const CameraModel& camera_b = rig.camera(b).model;
-  const Pose3 T_cama_world = rig.camera(a).T_world_cam.inverse(Eigen::Isometry);
-  const Pose3 T_camb_world = rig.camera(b).T_world_cam.inverse(Eigen::Isometry);
+  if (!pair.valid || points_a.empty() || points_b.empty()) return;
   const auto depth_allowed = [&](double depth) {
     return depth >= options.min_depth && depth <= options.max_depth;
   };
-  const EpipolarPencil pencil(rig, a, b);
 
   // Bucket b's points: point j can be within band_px of the line of plane angle φ only if
   // |sin(φ − φ_j)| ≤ tolerance_j / r_j, r_j its distance from the baseline axis (the normalised
   // distance from the line is ≥ r_j·|sin Δφ|) and tolerance_j = band_px / (smallest pixel scale).
   const size_t count_b = points_b.size();
   const int buckets = std::clamp(static_cast<int>(4 * count_b), kMinBuckets, kMaxBuckets);
-  const double bucket_width = kPi / buckets;
   scratch.first_bucket.resize(count_b);
   scratch.bucket_span.resize(count_b);
+  scratch.pixel_jacobian_b.resize(count_b);
   scratch.bucket_start.assign(static_cast<size_t>(buckets) + 1, 0);
   for (size_t j = 0; j < count_b; ++j) {
     int first = 0;
     int span = 0;
     if (usable_b == nullptr || usable_b[j] != 0) {
       span = buckets;  // unless it is narrower: every bucket
-      double angle_rad = 0.0;
-      double perpendicular = 0.0;
-      const double scale = minPixelScale(camera_b, points_b[j]);
-      if (scale > 0.0 &&
-          pencil.angle(points_b[j].normalized.homogeneous(), angle_rad, perpendicular)) {
-        const double sine = options.band_px * kToleranceSlack / (scale * perpendicular);
-        if (sine < 1.0) {
-          const double half_width = std::asin(sine) + kAngleSlack;
-          const auto lo = static_cast<long>(std::floor((angle_rad - half_width) / bucket_width));
-          const auto hi = static_cast<long>(std::floor((angle_rad + half_width) / bucket_width));
-          if (hi - lo + 1 < buckets) {
-            first = wrapBucket(lo, buckets);
-            span = static_cast<int>(hi - lo + 1);
+      scratch.pixel_jacobian_b[j] = pixelJacobian(pair.model_b, points_b[j].normalized);
+      const Vec3 direction = points_b[j].normalized.homogeneous();
+      const double pu = direction.dot(pair.pencil_u);
+      const double pv = direction.dot(pair.pencil_v);
+      const double perpendicular_squared = pu * pu + pv * pv;
+      const Mat2& jacobian = scratch.pixel_jacobian_b[j];
+      const double determinant = std::abs(jacobian.determinant());
+      if (determinant > 0.0 && perpendicular_squared > kMinPerpendicularFraction *
+                                                           kMinPerpendicularFraction *
+                                                           direction.squaredNorm()) {
+        // band_px / (σ_min(J)·r) with σ_min = |det J| / σ_max, under one square root.
+        const double band = options.band_px * kToleranceSlack;
+        const double sine =
+            std::sqrt(band * band * largestSingularValueSquared(jacobian) /
+                      (perpendicular_squared * determinant * determinant)) +
+            kAngleSlack;
+        if (sine <= kMaxBucketedSine) {
+          // The planes within angle asin(sine) ≤ kAsinBound·sine of the point's; the pencil
+          // position moves at most as fast as the angle. Shifted by one turn (2) so that the
+          // truncation to a bucket is a floor.
+          const double reach = kAsinBound * sine;
+          const double position = pencilPosition(pu, pv) + 2.0;
+          const double half_buckets = 0.5 * buckets;
+          const int low_bucket = static_cast<int>((position - reach) * half_buckets) - buckets;
+          const int high_bucket = static_cast<int>((position + reach) * half_buckets) - buckets;
+          const int width = high_bucket - low_bucket + 1;
+          if (width < buckets) {
+            first = low_bucket < 0 ? low_bucket + buckets : low_bucket;
+            span = width;
           }
         }
       }
     }
     scratch.first_bucket[j] = first;
     scratch.bucket_span[j] = span;
-    for (int k = 0; k < span; ++k) ++scratch.bucket_start[static_cast<size_t>((first + k) % buckets) + 1];
+    for (int k = 0, bucket = first; k < span; ++k, bucket = bucket + 1 == buckets ? 0 : bucket + 1) {
+      ++scratch.bucket_start[static_cast<size_t>(bucket) + 1];
+    }
   }
   for (int k = 0; k < buckets; ++k) {
     scratch.bucket_start[static_cast<size_t>(k) + 1] += scratch.bucket_start[static_cast<size_t>(k)];
@@ -235,9 +402,10 @@ void findCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
   // Filling in ascending j keeps every bucket sorted: the candidates come out in the same order
   // as from the loop over all pairs.
   for (size_t j = 0; j < count_b; ++j) {
-    for (int k = 0; k < scratch.bucket_span[j]; ++k) {
-      const size_t bucket = static_cast<size_t>((scratch.first_bucket[j] + k) % buckets);
-      scratch.bucket_points[static_cast<size_t>(scratch.bucket_start[bucket]++)] = static_cast<int>(j);
+    for (int k = 0, bucket = scratch.first_bucket[j]; k < scratch.bucket_span[j];
+         ++k, bucket = bucket + 1 == buckets ? 0 : bucket + 1) {
+      scratch.bucket_points[static_cast<size_t>(scratch.bucket_start[static_cast<size_t>(bucket)]++)] =
+          static_cast<int>(j);
     }
   }
   // The fill advanced each start to the next bucket's: shift back.
@@ -246,36 +414,40 @@ void findCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
   }
   scratch.bucket_start[0] = 0;
 
-  std::array<TriangulationInput, 2> pair{TriangulationInput{a, {}}, TriangulationInput{b, {}}};
+  const double lowest_depth = options.min_depth / kEarlyDepthFactor;
+  const double highest_depth = options.max_depth * kEarlyDepthFactor;
+  Vec3 line;
+  double line_norm = 0.0;
   const auto test = [&](size_t i, size_t j) {
     const std::optional<double> distance_px =
-        epipolarDistancePx(camera_b, essential_ab, points_a[i], points_b[j]);
+        distanceFromLinePx(line, line_norm, scratch.pixel_jacobian_b[j], points_b[j]);
     if (!distance_px || *distance_px > options.band_px) return;
-    pair[1].point = points_b[j];
     double rms_px = 0.0;
-    const std::optional<Vec3> p_world = triangulate(rig, pair, &rms_px);
+    const std::optional<Vec3> p_world =
+        triangulatePair(pair, points_a[i], points_b[j], lowest_depth, highest_depth, &rms_px);
     if (!p_world || !(rms_px <= options.max_reprojection_px)) return;
-    if (!depth_allowed(cameraDepth(T_cama_world, *p_world)) ||
-        !depth_allowed(cameraDepth(T_camb_world, *p_world))) {
+    if (!depth_allowed(cameraDepth(pair.T_cama_world, *p_world)) ||
+        !depth_allowed(cameraDepth(pair.T_camb_world, *p_world))) {
       return;
     }
-    out.push_back({a, b, static_cast<int>(i), static_cast<int>(j), *p_world, *distance_px,
-                   rms_px});
+    out.push_back({pair.camera_a, pair.camera_b, static_cast<int>(i), static_cast<int>(j),
+                   *p_world, *distance_px, rms_px});
   };
+  const Mat3 R_camb_cama = pair.T_camb_cama.linear();
   for (size_t i = 0; i < points_a.size(); ++i) {
     if (usable_a != nullptr && usable_a[i] == 0) continue;
-    pair[0].point = points_a[i];
-    double angle_rad = 0.0;
-    double perpendicular = 0.0;
-    if (!pencil.angle(pencil.R_camb_cama * points_a[i].normalized.homogeneous(), angle_rad,
-                      perpendicular)) {
+    if (!epipolarLine(pair.essential_ab, points_a[i], line, line_norm)) continue;
+    const Vec3 direction = R_camb_cama * points_a[i].normalized.homogeneous();
+    const double pu = direction.dot(pair.pencil_u);
+    const double pv = direction.dot(pair.pencil_v);
+    if (!(pu * pu + pv * pv >
+          kMinPerpendicularFraction * kMinPerpendicularFraction * direction.squaredNorm())) {
       for (size_t j = 0; j < count_b; ++j) {
         if (usable_b == nullptr || usable_b[j] != 0) test(i, j);
       }
       continue;
     }
-    const auto bucket = static_cast<size_t>(
-        wrapBucket(static_cast<long>(std::floor(angle_rad / bucket_width)), buckets));
+    const auto bucket = static_cast<size_t>(pencilBucket(pencilPosition(pu, pv), buckets));
     for (int k = scratch.bucket_start[bucket]; k < scratch.bucket_start[bucket + 1]; ++k) {
       test(i, static_cast<size_t>(scratch.bucket_points[static_cast<size_t>(k)]));
     }
@@ -297,29 +469,52 @@ void gatePoints(std::span<const ImagePoint> points, std::span<const Vec2> predic
   }
 }
 
-void projectPredicted(const Rig& rig, CameraIndex camera, std::span<const Vec3> predicted_world,
-                      std::vector<Vec2>& out) {
+void projectPredicted(const CameraModel& model, const Pose3& T_cam_world,
+                      std::span<const Vec3> predicted_world, std::vector<Vec2>& out) {
   out.clear();
   for (const Vec3& p : predicted_world) {
-    const std::optional<Vec2> pixel = rig.project(camera, p);
+    const std::optional<Vec2> pixel = model.project(T_cam_world * p);
     if (pixel && pixel->allFinite()) out.push_back(*pixel);
   }
 }
 
 }  // namespace
 
+void findStereoCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> points_a,
+                          std::span<const ImagePoint> points_b, const EpipolarOptions& options,
+                          StereoScratch& scratch, std::vector<StereoCandidate>& out) {
+  findCandidates(pair, points_a, points_b, nullptr, nullptr, options, scratch, out);
+}
+
 void findStereoCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
                           std::span<const ImagePoint> points_a, std::span<const ImagePoint> points_b,
                           const EpipolarOptions& options, StereoScratch& scratch,
                           std::vector<StereoCandidate>& out) {
-  findCandidates(rig, a, b, points_a, points_b, nullptr, nullptr, options, scratch, out);
+  findCandidates(StereoPairGeometry(rig, a, b), points_a, points_b, nullptr, nullptr, options,
+                 scratch, out);
 }
 
 void findStereoCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
                           std::span<const ImagePoint> points_a, std::span<const ImagePoint> points_b,
                           const EpipolarOptions& options, std::vector<StereoCandidate>& out) {
   thread_local StereoScratch scratch;
-  findCandidates(rig, a, b, points_a, points_b, nullptr, nullptr, options, scratch, out);
+  findStereoCandidates(rig, a, b, points_a, points_b, options, scratch, out);
+}
+
+void findStereoCandidatesNearPrior(const StereoPairGeometry& pair,
+                                   std::span<const ImagePoint> points_a,
+                                   std::span<const ImagePoint> points_b,
+                                   std::span<const Vec3> predicted_world, double gate_px,
+                                   const EpipolarOptions& options, StereoScratch& scratch,
+                                   std::vector<StereoCandidate>& out) {
+  out.clear();
+  if (!pair.valid) return;
+  projectPredicted(pair.model_a, pair.T_cama_world, predicted_world, scratch.predicted_a);
+  projectPredicted(pair.model_b, pair.T_camb_world, predicted_world, scratch.predicted_b);
+  gatePoints(points_a, scratch.predicted_a, gate_px, scratch.usable_a);
+  gatePoints(points_b, scratch.predicted_b, gate_px, scratch.usable_b);
+  findCandidates(pair, points_a, points_b, scratch.usable_a.data(), scratch.usable_b.data(),
+                 options, scratch, out);
 }
 
 void findStereoCandidatesNearPrior(const Rig& rig, CameraIndex a, CameraIndex b,
@@ -328,14 +523,8 @@ void findStereoCandidatesNearPrior(const Rig& rig, CameraIndex a, CameraIndex b,
                                    std::span<const Vec3> predicted_world, double gate_px,
                                    const EpipolarOptions& options, StereoScratch& scratch,
                                    std::vector<StereoCandidate>& out) {
-  out.clear();
-  if (a == b || a < 0 || b < 0 || a >= rig.cameraCount() || b >= rig.cameraCount()) return;
-  projectPredicted(rig, a, predicted_world, scratch.predicted_a);
-  projectPredicted(rig, b, predicted_world, scratch.predicted_b);
-  gatePoints(points_a, scratch.predicted_a, gate_px, scratch.usable_a);
-  gatePoints(points_b, scratch.predicted_b, gate_px, scratch.usable_b);
-  findCandidates(rig, a, b, points_a, points_b, scratch.usable_a.data(), scratch.usable_b.data(),
-                 options, scratch, out);
+  findStereoCandidatesNearPrior(StereoPairGeometry(rig, a, b), points_a, points_b,
+                                predicted_world, gate_px, options, scratch, out);
 }
 
 std::optional<Vec3> triangulate(const Rig& rig, std::span<const TriangulationInput> observations,
@@ -358,14 +547,8 @@ std::optional<Vec3> triangulate(const Rig& rig, std::span<const TriangulationInp
                                    squared_residual_sum)) {
       return std::nullopt;
     }
-    const Eigen::LDLT<Mat3> ldlt(normal_matrix);
-    const Vec3 pivots = ldlt.vectorD();
-    if (ldlt.info() != Eigen::Success ||
-        !(pivots.minCoeff() > kMinNormalMatrixConditioning * pivots.maxCoeff())) {
-      return std::nullopt;
-    }
-    const Vec3 step = -ldlt.solve(gradient);
-    if (!step.allFinite()) return std::nullopt;
+    Vec3 step;
+    if (!gaussNewtonStep(normal_matrix, gradient, step)) return std::nullopt;
     *p_world += step;
     if (step.norm() < kConvergedStep) break;
   }

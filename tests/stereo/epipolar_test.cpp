@@ -4,7 +4,10 @@
 #include <array>
 #include <cmath>
 #include <iostream>
+#include <limits>
 #include <random>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -165,6 +168,116 @@ TEST(Triangulate, DegenerateGeometryIsRejectedWithoutNaN) {
   const std::array<TriangulationInput, 2> bad_camera{TriangulationInput{0, point},
                                                      TriangulationInput{7, point}};
   EXPECT_FALSE(triangulate(rig, bad_camera));
+}
+
+/// Rigs the two-view triangulation is checked on, as (rig, camera a, camera b).
+struct TwoViewCase {
+  std::string name;
+  Rig rig;
+  CameraIndex a, b;
+};
+
+std::vector<TwoViewCase> twoViewCases() {
+  std::vector<TwoViewCase> cases;
+  for (const double separation_deg : {40.0, 75.0, 110.0}) {
+    SyntheticRigSpec spec;
+    spec.separation_deg = separation_deg;
+    cases.push_back({"converging " + std::to_string(separation_deg), makeSyntheticRig(spec), 0, 1});
+  }
+  cases.push_back({"three cameras, 2 → 0", threeCameraRig(), 2, 0});
+  cases.push_back({"reversed", makeSyntheticRig(), 1, 0});
+  return cases;
+}
+
+TEST(TriangulateTwoView, NoiseFreePointsAreExact) {
+  std::mt19937_64 rng(21);
+  for (const TwoViewCase& c : twoViewCases()) {
+    const StereoPairGeometry pair(c.rig, c.a, c.b);
+    ASSERT_TRUE(pair.valid) << c.name;
+    for (int trial = 0; trial < 300; ++trial) {
+      const Vec3 truth = randomVisiblePoint(c.rig, rng);
+      double rms_px = -1.0;
+      const std::optional<Vec3> p =
+          triangulateTwoView(pair, observe(c.rig, c.a, truth), observe(c.rig, c.b, truth), &rms_px);
+      ASSERT_TRUE(p) << c.name;
+      EXPECT_LT((*p - truth).norm(), 1e-9) << c.name;
+      EXPECT_LT(rms_px, 1e-6) << c.name;
+      EXPECT_GE(rms_px, 0.0) << c.name;
+    }
+  }
+}
+
+TEST(TriangulateTwoView, WithPixelNoiseItIsTheMaximumLikelihoodPointOfTriangulate) {
+  // The closed-form midpoint alone is not the maximum-likelihood point (it weighs the cameras
+  // by depth, not by pixels); after the refinement it must be triangulate()'s, so the
+  // accuracy of the candidates is unchanged. Noise from well below to far above a blob
+  // centroid's, up to what still fits the 2 px band.
+  std::mt19937_64 rng(22);
+  for (const TwoViewCase& c : twoViewCases()) {
+    const StereoPairGeometry pair(c.rig, c.a, c.b);
+    for (const double sigma_px : {0.1, 0.3, 1.0}) {
+      std::normal_distribution<double> noise(0.0, sigma_px);
+      double largest_difference = 0.0;
+      double largest_rms_difference = 0.0;
+      double squared_error_two_view = 0.0;
+      double squared_error_reference = 0.0;
+      const int trials = 500;
+      for (int trial = 0; trial < trials; ++trial) {
+        const Vec3 truth = randomVisiblePoint(c.rig, rng);
+        const ImagePoint point_a = observe(c.rig, c.a, truth, Vec2(noise(rng), noise(rng)));
+        const ImagePoint point_b = observe(c.rig, c.b, truth, Vec2(noise(rng), noise(rng)));
+        const std::array<TriangulationInput, 2> observations{TriangulationInput{c.a, point_a},
+                                                             TriangulationInput{c.b, point_b}};
+        double rms_reference = 0.0;
+        double rms_two_view = 0.0;
+        const std::optional<Vec3> reference = triangulate(c.rig, observations, &rms_reference);
+        const std::optional<Vec3> two_view =
+            triangulateTwoView(pair, point_a, point_b, &rms_two_view);
+        ASSERT_TRUE(reference);
+        ASSERT_TRUE(two_view) << c.name << " σ " << sigma_px;
+        largest_difference = std::max(largest_difference, (*two_view - *reference).norm());
+        largest_rms_difference =
+            std::max(largest_rms_difference, std::abs(rms_two_view - rms_reference));
+        squared_error_two_view += (*two_view - truth).squaredNorm();
+        squared_error_reference += (*reference - truth).squaredNorm();
+      }
+      // The triangulation error itself is 0.1–1 mm: 10⁻⁸ m is four orders below it (two
+      // steps measured ≤ 3·10⁻⁹ m at σ = 1 px; one step would leave 2·10⁻⁶ m).
+      EXPECT_LT(largest_difference, 1e-8) << c.name << " σ " << sigma_px;
+      EXPECT_LT(largest_rms_difference, 1e-6) << c.name << " σ " << sigma_px;
+      EXPECT_NEAR(std::sqrt(squared_error_two_view / squared_error_reference), 1.0, 1e-6)
+          << c.name << " σ " << sigma_px;
+    }
+  }
+}
+
+TEST(TriangulateTwoView, DegenerateGeometryIsRejectedWithoutNaN) {
+  const Rig rig = makeSyntheticRig();
+  const StereoPairGeometry pair(rig, 0, 1);
+  const Vec3 truth(0.01, 0.02, 0.03);
+  const ImagePoint point_a = observe(rig, 0, truth);
+  const ImagePoint point_b = observe(rig, 1, truth);
+  EXPECT_TRUE(triangulateTwoView(pair, point_a, point_b));
+  // Not a pair of distinct cameras of the rig.
+  EXPECT_FALSE(StereoPairGeometry(rig, 0, 0).valid);
+  EXPECT_FALSE(StereoPairGeometry(rig, 0, 2).valid);
+  EXPECT_FALSE(StereoPairGeometry(rig, -1, 1).valid);
+  EXPECT_FALSE(triangulateTwoView(StereoPairGeometry(rig, 0, 0), point_a, point_a));
+  EXPECT_FALSE(triangulateTwoView(StereoPairGeometry{}, point_a, point_b));
+  // Rays meeting behind camera a (the ray of a through a point behind it) or behind b.
+  const Vec3 behind_a = rig.camera(0).T_world_cam * Vec3(0.05, 0.02, -0.5);
+  EXPECT_FALSE(triangulateTwoView(pair, fromNormalized(rig, 0, behind_a), observe(rig, 1, behind_a)));
+  const Vec3 behind_b = rig.camera(1).T_world_cam * Vec3(-0.03, 0.01, -0.4);
+  EXPECT_FALSE(triangulateTwoView(pair, observe(rig, 0, behind_b), fromNormalized(rig, 1, behind_b)));
+  // Parallel rays: both cameras looking along the baseline's perpendicular at infinity.
+  const Vec3 far_away = 1e9 * Vec3(0.0, 0.0, -1.0);
+  EXPECT_FALSE(triangulateTwoView(pair, fromNormalized(rig, 0, far_away), fromNormalized(rig, 1, far_away)));
+  ImagePoint not_a_number = point_b;
+  not_a_number.normalized.y() = std::nan("");
+  EXPECT_FALSE(triangulateTwoView(pair, point_a, not_a_number));
+  not_a_number = point_a;
+  not_a_number.pixel.x() = std::numeric_limits<double>::infinity();
+  EXPECT_FALSE(triangulateTwoView(pair, not_a_number, point_b));
 }
 
 TEST(EpipolarDistance, MeasuresPixelsNormalToTheDistortedEpipolarCurve) {

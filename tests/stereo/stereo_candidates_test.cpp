@@ -1,5 +1,8 @@
 // The bucketed findStereoCandidates against the loop over every pair it replaced (kept here as
-// the reference): the same candidates, bit for bit, in the same order.
+// the reference, with the public two-view triangulation and the depth test after it): the same
+// candidates, bit for bit, in the same order. The search itself reuses per-point work, drops
+// pairs early by depth and may be given a StereoPairGeometry built once; none of it may change
+// the result.
 #include <algorithm>
 #include <array>
 #include <random>
@@ -28,16 +31,14 @@ void referenceCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
     const double depth = T_cam_world.linear().row(2).dot(p_world) + T_cam_world.translation().z();
     return depth >= options.min_depth && depth <= options.max_depth;
   };
-  std::array<TriangulationInput, 2> pair{TriangulationInput{a, {}}, TriangulationInput{b, {}}};
+  const StereoPairGeometry pair(rig, a, b);
   for (size_t i = 0; i < points_a.size(); ++i) {
-    pair[0].point = points_a[i];
     for (size_t j = 0; j < points_b.size(); ++j) {
       const std::optional<double> distance_px =
           epipolarDistancePx(camera_b, essential_ab, points_a[i], points_b[j]);
       if (!distance_px || *distance_px > options.band_px) continue;
-      pair[1].point = points_b[j];
       double rms_px = 0.0;
-      const std::optional<Vec3> p_world = triangulate(rig, pair, &rms_px);
+      const std::optional<Vec3> p_world = triangulateTwoView(pair, points_a[i], points_b[j], &rms_px);
       if (!p_world || !(rms_px <= options.max_reprojection_px)) continue;
       if (!depth_allowed(a, *p_world) || !depth_allowed(b, *p_world)) continue;
       out.push_back({a, b, static_cast<int>(i), static_cast<int>(j), *p_world, *distance_px,
@@ -178,13 +179,17 @@ TEST(BucketedCandidates, SameAsEveryPairOnSimulatedMarkersAmongClutter) {
   std::vector<ImagePoint> points_a, points_b;
   std::vector<StereoCandidate> expected, actual;
   for (const RigCase& c : rigCases()) {
+    const StereoPairGeometry geometry(c.rig, c.a, c.b);
     for (const int spurious : {0, 20, 50, 200}) {
       simulatedPoints(c.rig, c.a, c.b, 4, spurious, rng, points_a, points_b);
       referenceCandidates(c.rig, c.a, c.b, points_a, points_b, EpipolarOptions{}, expected);
       findStereoCandidates(c.rig, c.a, c.b, points_a, points_b, EpipolarOptions{}, scratch, actual);
       expectSame(expected, actual, c.name);
-      // The per-thread-scratch overload is the same function.
+      // The per-thread-scratch overload and the one with the geometry built once are the same
+      // function.
       findStereoCandidates(c.rig, c.a, c.b, points_a, points_b, EpipolarOptions{}, actual);
+      expectSame(expected, actual, c.name);
+      findStereoCandidates(geometry, points_a, points_b, EpipolarOptions{}, scratch, actual);
       expectSame(expected, actual, c.name);
       if (c.rig.cameraCount() == 2 && spurious == 0) {
         EXPECT_GE(expected.size(), 4u) << c.name;
@@ -201,9 +206,9 @@ TEST(BucketedCandidates, SteadyStateReusesTheScratchAndOutput) {
   StereoScratch scratch;
   std::vector<StereoCandidate> out;
   findStereoCandidates(rig, 0, 1, points_a, points_b, EpipolarOptions{}, scratch, out);
-  const std::array<const void*, 5> before{scratch.bucket_start.data(), scratch.bucket_points.data(),
+  const std::array<const void*, 6> before{scratch.bucket_start.data(), scratch.bucket_points.data(),
                                           scratch.first_bucket.data(), scratch.bucket_span.data(),
-                                          out.data()};
+                                          scratch.pixel_jacobian_b.data(), out.data()};
   // The buckets are narrow: each point of b sits in a few of them, not in all (which would be
   // the quadratic loop again).
   const size_t buckets = scratch.bucket_start.size() - 1;
@@ -213,9 +218,9 @@ TEST(BucketedCandidates, SteadyStateReusesTheScratchAndOutput) {
   for (int k = 0; k < 3; ++k) {
     findStereoCandidates(rig, 0, 1, k == 1 ? std::span<const ImagePoint>(fewer_a) : points_a,
                          points_b, EpipolarOptions{}, scratch, out);
-    const std::array<const void*, 5> after{scratch.bucket_start.data(), scratch.bucket_points.data(),
+    const std::array<const void*, 6> after{scratch.bucket_start.data(), scratch.bucket_points.data(),
                                            scratch.first_bucket.data(), scratch.bucket_span.data(),
-                                           out.data()};
+                                           scratch.pixel_jacobian_b.data(), out.data()};
     EXPECT_EQ(after, before);
   }
 }

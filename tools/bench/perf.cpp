@@ -345,11 +345,11 @@ constexpr double kPriorGatePx = 20.0;
 /// the prediction, in thread CPU time: a few µs, which wall-clock preemption would swamp.
 class MatchingTimer {
  public:
-  MatchingTimer(const Rig& rig, const GloveModel& glove) : rig_(rig), glove_(glove) {}
+  MatchingTimer(const Rig& rig, const GloveModel& glove) : pair_(rig, 0, 1), glove_(glove) {}
 
   void time(const Reconstruction& r, const std::optional<MarkerSet>& predicted, PairSamples& samples) {
     const double start = threadCpuMicroseconds();
-    findStereoCandidates(rig_, 0, 1, r.points[0], r.points[1], options_.reconstruction.epipolar, stereo_, candidates_);
+    findStereoCandidates(pair_, r.points[0], r.points[1], options_.reconstruction.epipolar, stereo_, candidates_);
     g_sink = static_cast<std::uint64_t>(
         matchChain(glove_, candidates_, options_.reconstruction.matcher, std::nullopt, matcher_).foundCount());
     samples.matching.push_back(threadCpuMicroseconds() - start);
@@ -358,7 +358,7 @@ class MatchingTimer {
     prior.positions = *predicted;
     prior.valid = {true, true, true, true};
     const double prior_start = threadCpuMicroseconds();
-    findStereoCandidatesNearPrior(rig_, 0, 1, r.points[0], r.points[1], *predicted, kPriorGatePx,
+    findStereoCandidatesNearPrior(pair_, r.points[0], r.points[1], *predicted, kPriorGatePx,
                                   options_.reconstruction.epipolar, stereo_, candidates_);
     const ChainMatch chain = matchChain(glove_, candidates_, options_.reconstruction.matcher, prior, matcher_);
     samples.matching_prior.push_back(threadCpuMicroseconds() - prior_start);
@@ -370,7 +370,8 @@ class MatchingTimer {
   }
 
  private:
-  const Rig& rig_;
+  /// Built once, as a tracker would at setup.
+  const StereoPairGeometry pair_;
   const GloveModel& glove_;
   const TrackerOptions options_;
   StereoScratch stereo_;

@@ -58,6 +58,46 @@ void undistortPoints(const CameraModel& camera, std::span<const Vec2> pixels,
 std::optional<double> epipolarDistancePx(const CameraModel& camera_b, const Mat3& essential_ab,
                                          const ImagePoint& point_a, const ImagePoint& point_b);
 
+/// What candidate search and two-view triangulation need of an ordered camera pair (a, b),
+/// derived from the rig once at setup instead of on every call: the inverted poses, the
+/// relative pose, the essential matrix and the pencil of epipolar planes. A copy of the two
+/// camera models is kept, so it stays usable after the rig it came from is gone; it does not
+/// follow later changes to that rig (build a new one).
+struct StereoPairGeometry {
+  StereoPairGeometry() = default;
+  /// `valid` is false unless a and b are distinct cameras of the rig with a baseline.
+  StereoPairGeometry(const Rig& rig, CameraIndex a, CameraIndex b);
+
+  bool valid = false;
+  CameraIndex camera_a = 0;
+  CameraIndex camera_b = 1;
+  CameraModel model_a, model_b;
+  Pose3 T_world_cama = Pose3::Identity();
+  Pose3 T_cama_world = Pose3::Identity();
+  Pose3 T_camb_world = Pose3::Identity();
+  Pose3 T_camb_cama = Pose3::Identity();
+  /// Rotation of camera b's frame into camera a's, and camera b's centre in camera a's frame.
+  Mat3 R_cama_camb = Mat3::Identity();
+  Vec3 centre_b_cama = Vec3::Zero();
+  /// Rig::essential(a, b).
+  Mat3 essential_ab = Mat3::Zero();
+  /// Orthonormal basis perpendicular to the baseline, camera b's frame: an epipolar plane is
+  /// its angle about the baseline in this basis.
+  Vec3 pencil_u = Vec3::UnitX();
+  Vec3 pencil_v = Vec3::UnitY();
+};
+
+/// Two-view triangulation for the candidate search: the midpoint of the two normalised rays
+/// (closed form, in camera a's frame) refined by at most kTwoViewRefineSteps Gauss-Newton steps
+/// on the pixel reprojection error. It reaches the maximum-likelihood point of triangulate()
+/// to well under a micrometre (tests/stereo compares them). Returns nullopt for (near-)parallel
+/// rays, a point behind either camera or an ill-conditioned refinement. Writes the
+/// reprojection RMS in pixels (over the two views) if asked.
+std::optional<Vec3> triangulateTwoView(const StereoPairGeometry& pair, const ImagePoint& point_a,
+                                       const ImagePoint& point_b,
+                                       double* reprojection_rms_px = nullptr);
+inline constexpr int kTwoViewRefineSteps = 2;
+
 /// Working memory of findStereoCandidates: once it has grown to the largest blob count seen, a
 /// call allocates nothing.
 struct StereoScratch {
@@ -69,6 +109,8 @@ struct StereoScratch {
   std::vector<int> bucket_points;
   /// Per point of b: first bucket and number of buckets it is entered into.
   std::vector<int> first_bucket, bucket_span;
+  /// Per point of b: d pixel / d normalised point (computed once per point, not per pair).
+  std::vector<Mat2> pixel_jacobian_b;
   /// Prior gating (findStereoCandidatesNearPrior): which points may take part.
   std::vector<std::uint8_t> usable_a, usable_b;
   /// Predicted markers' pixels in cameras a and b.
@@ -76,7 +118,8 @@ struct StereoScratch {
 };
 
 /// All candidates between cameras a and b, appended to `out` after clearing it. Blob indices
-/// are positions in points_a / points_b. Order: by blob_a, then blob_b.
+/// are positions in points_a / points_b. Order: by blob_a, then blob_b. Each pairing inside the
+/// band is triangulated by triangulateTwoView and kept when its RMS and both depths pass.
 /// Each point of a is tested only against the points of b in its epipolar bucket (about linear
 /// in the blob count); the bucketing is conservative, so the result is exactly that of testing
 /// every pair (tests/stereo keeps that brute-force reference and compares).
@@ -88,12 +131,23 @@ void findStereoCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
 void findStereoCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
                           std::span<const ImagePoint> points_a, std::span<const ImagePoint> points_b,
                           const EpipolarOptions& options, std::vector<StereoCandidate>& out);
+/// As above with the pair's geometry built once at setup (the overloads taking a Rig build it
+/// on every call, about 0.3 µs). Nothing is found when `pair` is not valid.
+void findStereoCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> points_a,
+                          std::span<const ImagePoint> points_b, const EpipolarOptions& options,
+                          StereoScratch& scratch, std::vector<StereoCandidate>& out);
 
 /// The candidates of findStereoCandidates whose two blobs both lie within `gate_px` (pixels) of
 /// the reprojection of one of the predicted markers `predicted_world` in their camera; the
 /// others are never triangulated. Same order; exactly the subset of the full result with both
 /// blobs inside the gates. Predicted markers that do not project (behind a camera) gate nothing.
 void findStereoCandidatesNearPrior(const Rig& rig, CameraIndex a, CameraIndex b,
+                                   std::span<const ImagePoint> points_a,
+                                   std::span<const ImagePoint> points_b,
+                                   std::span<const Vec3> predicted_world, double gate_px,
+                                   const EpipolarOptions& options, StereoScratch& scratch,
+                                   std::vector<StereoCandidate>& out);
+void findStereoCandidatesNearPrior(const StereoPairGeometry& pair,
                                    std::span<const ImagePoint> points_a,
                                    std::span<const ImagePoint> points_b,
                                    std::span<const Vec3> predicted_world, double gate_px,
