@@ -175,6 +175,10 @@ TEST(DaemonConfig, BadKeysAndValuesAreRefusedNamingFileKeyValueAndRule) {
       {"tracker:\n  grab:\n    release_threshold_deg: 70\n",
        {"tracker.grab.release_threshold_deg", "must be < grab_threshold_deg"}},
       {"source:\n  sim:\n    max_frames: 1.5\n", {"source.sim.max_frames", "whole number"}},
+      {"pipeline:\n  reconnect_initial_ms: 0\n", {"pipeline.reconnect_initial_ms", "must be in [1, 60000]"}},
+      {"pipeline:\n  reconnect_initial_ms: 500\n  reconnect_max_ms: 200\n",
+       {"pipeline.reconnect_max_ms", "must be ≥ pipeline.reconnect_initial_ms (500)"}},
+      {"pipeline:\n  devices_lost_exit_ms: -1\n", {"pipeline.devices_lost_exit_ms", "must be in [0, "}},
   };
   for (const auto& [body, expected] : cases) {
     const fs::path file = dir / "bad.yaml";

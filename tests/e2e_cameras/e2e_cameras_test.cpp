@@ -306,10 +306,7 @@ class AravisDaemon : public ::testing::Test {
     ASSERT_EQ(std::system("ip addr add 127.0.0.2/8 dev lo 2>/dev/null || ip addr show dev lo | grep -q 127.0.0.2"), 0)
         << "cannot add 127.0.0.2 to the namespace's lo";
     dir_ = freshDir("ft_e2e_aravis");
-    for (int i = 0; i < 2; ++i)
-      fakes_[i] = std::make_unique<Child>(
-          std::vector<std::string>{ARV_FAKE_GV_CAMERA, "-i", kAddresses[i], "-s", kSerials[i]},
-          dir_ / ("fake" + std::to_string(i) + ".log"));
+    for (int i = 0; i < 2; ++i) startFake(i);
     // Discovery, not a sleep: both cameras answer within a few hundred ms.
     for (int attempt = 0; attempt < 100; ++attempt) {
       for (int i = 0; i < 2; ++i)
@@ -329,11 +326,22 @@ class AravisDaemon : public ::testing::Test {
     // ClockMapper fed with reception times, which on a loaded machine differ by more than the
     // default tolerance (2 ms) in the first seconds: a third of the pairs were lost with it.
     // A quarter period is what the pairer allows without ambiguity.
-    config_ = writeConfig(dir_, "source:\n  aravis:\n    width_px: " + std::to_string(kFakeWidthPx) +
-                                    "\n    height_px: " + std::to_string(kFakeHeightPx) +
-                                    "\n    frame_rate_hz: " + std::to_string(kFakeRateHz) +
-                                    "\nlcm:\n  status_rate_hz: 5\npipeline:\n  pair_tolerance_ms: " +
-                                    std::to_string(250.0 / kFakeRateHz) + "\n");
+    config_ = writeFreeRunConfig("");
+  }
+
+  /// The free-running cameras' config, with `pipeline` lines added (indented by two).
+  fs::path writeFreeRunConfig(const std::string& pipeline) const {
+    return writeConfig(dir_, "source:\n  aravis:\n    width_px: " + std::to_string(kFakeWidthPx) +
+                                 "\n    height_px: " + std::to_string(kFakeHeightPx) +
+                                 "\n    frame_rate_hz: " + std::to_string(kFakeRateHz) +
+                                 "\nlcm:\n  status_rate_hz: 5\npipeline:\n  pair_tolerance_ms: " +
+                                 std::to_string(250.0 / kFakeRateHz) + "\n" + pipeline);
+  }
+
+  void startFake(int i) {
+    fakes_[i] = std::make_unique<Child>(
+        std::vector<std::string>{ARV_FAKE_GV_CAMERA, "-i", kAddresses[i], "-s", kSerials[i]},
+        dir_ / ("fake" + std::to_string(i) + ".log"));
   }
 
   std::vector<std::string> command(double seconds) const {
@@ -422,6 +430,9 @@ TEST_F(AravisDaemon, SigtermMidRunExitsZeroWithAReadableLog) {
 }
 
 TEST_F(AravisDaemon, LosingOneCameraKeepsItRunningAndLosingBothExitsOne) {
+  // Camera 1 is tried again and again meanwhile (it never comes back); the daemon gives up once
+  // both have been gone for a second.
+  config_ = writeFreeRunConfig("  devices_lost_exit_ms: 1000\n");
   Child daemon(command(0.0), dir_ / "daemon.log");
   ASSERT_TRUE(waitForText(dir_ / "daemon.log", "source aravis:", std::chrono::seconds(20)))
       << readText(dir_ / "daemon.log");
@@ -649,6 +660,74 @@ TEST_F(V4l2Daemon, ReconnectsADeviceThatComesBack20TimesWithoutLeaks) {
               static_cast<long long>(last.frames_received[0]), static_cast<long long>(last.frames_received[1]),
               static_cast<long long>(last.pairs_made), static_cast<long long>(last.pairs_unpaired),
               static_cast<long long>(last.camera_reconnects[0]));
+}
+
+// Issue 8, "Faults", GigE Vision: the fake camera 1 is killed and started again on its address
+// with its serial, kAravisCycles times; the daemon notices the loss (heartbeat), reopens the
+// camera when it answers again (backoff up to 2 s), and camera 0 streams throughout.
+constexpr int kAravisCycles = 5;
+
+int countText(const fs::path& file, const std::string& text) {
+  const std::string content = readText(file);
+  int count = 0;
+  for (auto at = content.find(text); at != std::string::npos; at = content.find(text, at + text.size())) ++count;
+  return count;
+}
+
+TEST_F(AravisDaemon, ReconnectsACameraKilledAndRestartedOnItsAddress) {
+  Child daemon(command(0.0), dir_ / "daemon.log");
+  ASSERT_TRUE(waitForText(dir_ / "daemon.log", "source aravis:", std::chrono::seconds(20)))
+      << readText(dir_ / "daemon.log");
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  std::vector<ProcessFootprint> at_reconnect;
+  std::vector<double> cycle_s;
+  for (int k = 1; k <= kAravisCycles; ++k) {
+    SCOPED_TRACE("cycle " + std::to_string(k));
+    const auto killed = Clock::now();
+    fakes_[1]->kill(SIGKILL);
+    const auto lost = [&] { return countText(dir_ / "daemon.log", "device lost") >= k; };
+    while (!lost() && Clock::now() - killed < std::chrono::seconds(30))
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    ASSERT_TRUE(lost()) << readText(dir_ / "daemon.log");
+    const double loss_s = std::chrono::duration<double>(Clock::now() - killed).count();
+    startFake(1);
+    ASSERT_TRUE(waitForText(dir_ / "daemon.log", reconnectLine(k), std::chrono::seconds(30)))
+        << readText(dir_ / "daemon.log") << readText(dir_ / "fake1.log");
+    cycle_s.push_back(std::chrono::duration<double>(Clock::now() - killed).count());
+    std::printf("aravis reconnect %d: lost %.1f s after the kill, reconnected %.1f s after it\n", k, loss_s,
+                cycle_s.back());
+    // A few paired frames after every return.
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+    at_reconnect.push_back(footprint(daemon.pid()));
+    ASSERT_TRUE(daemon.running()) << readText(dir_ / "daemon.log");
+  }
+  daemon.kill(SIGTERM);
+  ASSERT_EQ(daemon.waitExit(std::chrono::seconds(20)), 0) << readText(dir_ / "daemon.log");
+  const std::string log = readText(dir_ / "daemon.log");
+  EXPECT_EQ(countText(dir_ / "daemon.log", "camera 0 ("), 0) << "camera 0 was never lost\n" << log;
+  std::printf("aravis reconnect: at reconnect 1/%d: %d/%d fds, %ld/%ld KiB RSS\n", kAravisCycles,
+              at_reconnect.front().fds, at_reconnect.back().fds, at_reconnect.front().rss_kib,
+              at_reconnect.back().rss_kib);
+  // Aravis threads and sockets of each camera come and go with it: as many after the last
+  // reconnect as after the first.
+  EXPECT_EQ(at_reconnect.back().fds, at_reconnect.front().fds);
+
+  const Output out = readOutput(dir_ / "out.lcmlog");
+  expectConsistentRun(out);
+  ASSERT_FALSE(out.statuses.empty());
+  const status_t& last = out.statuses.back();
+  const LossEpisodes episodes = lossEpisodes(out.statuses, 1);
+  EXPECT_EQ(episodes.losses, kAravisCycles);
+  EXPECT_EQ(episodes.recovered, kAravisCycles);
+  EXPECT_EQ(episodes.pairs_resumed, kAravisCycles);
+  EXPECT_EQ(last.camera_reconnects[1], kAravisCycles);
+  EXPECT_EQ(last.camera_reconnects[0], 0);
+  for (const status_t& s : out.statuses) EXPECT_NE(s.camera_state[0], status_t::CAMERA_LOST);
+  EXPECT_NEAR(frameRateHz(out.statuses, 0, 1.0), kFakeRateHz, 0.25 * kFakeRateHz);
+  EXPECT_EQ(last.frames_dropped[0], 0);
+  std::printf("aravis reconnect: frames %lld + %lld, pairs %lld, unpaired %lld\n",
+              static_cast<long long>(last.frames_received[0]), static_cast<long long>(last.frames_received[1]),
+              static_cast<long long>(last.pairs_made), static_cast<long long>(last.pairs_unpaired));
 }
 
 }  // namespace

@@ -2,6 +2,8 @@
 // seam: real memfd buffers mapped with the real mmap, the model's pattern as ground truth.
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <cmath>
 #include <ctime>
 #include <memory>
 #include <thread>
@@ -278,6 +280,53 @@ TEST(V4l2Unplug, PollErrorMidStreamIsDeviceLost) {
   EXPECT_EQ(camera.grab(frame, kGrabTimeoutNs), GrabStatus::kDeviceLost);
   EXPECT_EQ(camera.stats().frames, 3);
   rig.source->stop();
+}
+
+// A device that goes away and comes back (issue 8): reconnect() refuses while it is absent,
+// then reopens it with the settings start() applied, and the frame numbers go on by the frame
+// periods that passed, not from the driver's new 0.
+TEST(V4l2Reconnect, ReopensTheDeviceOnceBackAndNumbersOnByTheElapsedPeriods) {
+  DeviceModelConfig config;
+  config.frame_interval_ns = 10'000'000;
+  V4l2Options options;
+  options.width_px = 160;  // the model powers up at 64 × 48: the size must be set again
+  options.height_px = 120;
+  Rig rig(config, options);
+  rig.source->start();
+  CameraStream& camera = rig.source->camera(0);
+  CameraFrame before;
+  for (int k = 0; k < 3; ++k) ASSERT_EQ(camera.grab(before, kGrabTimeoutNs), GrabStatus::kFrame);
+  EXPECT_EQ(before.sequence, 2);
+
+  rig.model->unplug(kDevice);
+  EXPECT_EQ(camera.grab(before, kGrabTimeoutNs), GrabStatus::kDeviceLost);
+  EXPECT_FALSE(camera.reconnect()) << "the device is still away";
+  expectReleased(*rig.model);
+
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_TRUE(rig.model->replug(kDevice));
+  ASSERT_TRUE(camera.reconnect());
+  EXPECT_EQ(rig.model->format(kDevice).width, 160u);
+  EXPECT_EQ(rig.model->format(kDevice).height, 120u);
+  CameraFrame after;
+  ASSERT_EQ(camera.grab(after, kGrabTimeoutNs), GrabStatus::kFrame);
+  EXPECT_EQ(after.image.width_px, 160);
+  EXPECT_EQ(after.image.height_px, 120);
+  EXPECT_EQ(after.image.pixels, test::expectedGrey(0, 160, 120).pixels) << "the driver counts from 0 again";
+  // At least 50 ms, i.e. 5 periods, passed; the number says how many.
+  const std::int64_t periods = std::llround(static_cast<double>(after.t_ns - before.t_ns) / 1e7);
+  EXPECT_GE(periods, 5);
+  EXPECT_EQ(after.sequence, before.sequence + periods);
+  EXPECT_EQ(after.dropped_before, 0);
+  ASSERT_EQ(camera.grab(after, kGrabTimeoutNs), GrabStatus::kFrame);
+  EXPECT_EQ(after.sequence, before.sequence + periods + 1);
+  EXPECT_EQ(camera.stats().frames, 5);
+  EXPECT_EQ(camera.stats().dropped, 0);
+
+  rig.source->stop();
+  expectReleased(*rig.model);
+  EXPECT_FALSE(camera.reconnect()) << "a stopped source stays stopped";
+  expectReleased(*rig.model);
 }
 
 // Forwards to the model but pulls the plug right before the n-th DQBUF, so the backend sees
