@@ -280,6 +280,25 @@ void expectConsistentRun(const Output& out) {
   EXPECT_EQ(last.messages_dropped, 0);
 }
 
+/// A 2-camera run in which camera `lost` went away and came back `cycles` times: every loss was
+/// reported and ended with the camera streaming and pairs forming again, the reconnects are
+/// counted, and the other camera was never lost and kept its rate (within `rate_tolerance`).
+void expectReconnectedRun(const Output& out, int lost, int cycles, double rate_hz, double rate_tolerance) {
+  expectConsistentRun(out);
+  if (out.statuses.empty()) return;
+  const status_t& last = out.statuses.back();
+  const int other = 1 - lost;
+  const LossEpisodes episodes = lossEpisodes(out.statuses, lost);
+  EXPECT_EQ(episodes.losses, cycles);
+  EXPECT_EQ(episodes.recovered, cycles);
+  EXPECT_EQ(episodes.pairs_resumed, cycles);
+  EXPECT_EQ(last.camera_reconnects[lost], cycles);
+  EXPECT_EQ(last.camera_reconnects[other], 0);
+  EXPECT_EQ(last.camera_state[lost], status_t::CAMERA_STREAMING);
+  for (const status_t& s : out.statuses) EXPECT_NE(s.camera_state[other], status_t::CAMERA_LOST);
+  EXPECT_NEAR(frameRateHz(out.statuses, other, 1.0), rate_hz, rate_tolerance * rate_hz);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Aravis: two fake GigE Vision cameras on 127.0.0.1 and 127.0.0.2.
 
@@ -635,21 +654,11 @@ TEST_F(V4l2Daemon, ReconnectsADeviceThatComesBack20TimesWithoutLeaks) {
   }
 
   const Output out = readOutput(dir_ / "out.lcmlog");
-  expectConsistentRun(out);
+  expectReconnectedRun(out, 0, kReplugCycles, kModelRateHz, 0.1);
   ASSERT_FALSE(out.statuses.empty());
   const status_t& last = out.statuses.back();
-  // Every loss was reported, and every one ended with the camera streaming and pairs forming.
-  const LossEpisodes episodes = lossEpisodes(out.statuses, 0);
-  EXPECT_EQ(episodes.losses, kReplugCycles);
-  EXPECT_EQ(episodes.recovered, kReplugCycles);
-  EXPECT_EQ(episodes.pairs_resumed, kReplugCycles);
-  EXPECT_EQ(last.camera_reconnects[0], kReplugCycles);
-  EXPECT_EQ(last.camera_reconnects[1], 0);
-  EXPECT_EQ(last.camera_state[0], status_t::CAMERA_STREAMING);
-  // The other camera was never lost and kept its rate; its frames while camera 0 was away went
-  // unpaired (at least 10 of them per absence of at least 200 ms).
-  for (const status_t& s : out.statuses) EXPECT_NE(s.camera_state[1], status_t::CAMERA_LOST);
-  EXPECT_NEAR(frameRateHz(out.statuses, 1, 1.0), kModelRateHz, 0.1 * kModelRateHz);
+  // Camera 1's frames while camera 0 was away went unpaired (at least 10 of them per absence
+  // of at least 200 ms).
   EXPECT_GE(last.pairs_unpaired, kReplugCycles * kReplugAbsentMs * kModelRateHz / 1000);
   // Every frame the device delivered before each unplug reached the daemon, and the absences
   // are not counted as frames the device dropped.
@@ -713,17 +722,9 @@ TEST_F(AravisDaemon, ReconnectsACameraKilledAndRestartedOnItsAddress) {
   EXPECT_EQ(at_reconnect.back().fds, at_reconnect.front().fds);
 
   const Output out = readOutput(dir_ / "out.lcmlog");
-  expectConsistentRun(out);
+  expectReconnectedRun(out, 1, kAravisCycles, kFakeRateHz, 0.25);
   ASSERT_FALSE(out.statuses.empty());
   const status_t& last = out.statuses.back();
-  const LossEpisodes episodes = lossEpisodes(out.statuses, 1);
-  EXPECT_EQ(episodes.losses, kAravisCycles);
-  EXPECT_EQ(episodes.recovered, kAravisCycles);
-  EXPECT_EQ(episodes.pairs_resumed, kAravisCycles);
-  EXPECT_EQ(last.camera_reconnects[1], kAravisCycles);
-  EXPECT_EQ(last.camera_reconnects[0], 0);
-  for (const status_t& s : out.statuses) EXPECT_NE(s.camera_state[0], status_t::CAMERA_LOST);
-  EXPECT_NEAR(frameRateHz(out.statuses, 0, 1.0), kFakeRateHz, 0.25 * kFakeRateHz);
   EXPECT_EQ(last.frames_dropped[0], 0);
   std::printf("aravis reconnect: frames %lld + %lld, pairs %lld, unpaired %lld\n",
               static_cast<long long>(last.frames_received[0]), static_cast<long long>(last.frames_received[1]),
