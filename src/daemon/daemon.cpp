@@ -437,7 +437,7 @@ struct Daemon::Impl {
     status.calibration_ok = calibration_health->ok();
     toStatus(status, status_message);
     // toStatus (publish) knows nothing of reconnects; the fixed-size field is filled here.
-    static_assert(std::size(status_t{}.camera_reconnects) == kMaxCameras);
+    static_assert(sizeof(status_t::camera_reconnects) / sizeof(status_t::camera_reconnects[0]) == kMaxCameras);
     for (std::size_t c = 0; c < reconnects.size(); ++c) status_message.camera_reconnects[c] = reconnects[c].load();
     publisher->publish(kStatusChannel, status_message);
     if (recorder) recorder->publish(kStatusChannel, status_message);
