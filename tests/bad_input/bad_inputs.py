@@ -14,6 +14,7 @@ import argparse
 import os
 import re
 import shutil
+import struct
 import subprocess
 import sys
 import tempfile
@@ -29,6 +30,20 @@ REPLAY_ENV = "FT_BAD_INPUT_REPLAY"
 # What every daemon case passes so that a run that wrongly starts would leave a log behind.
 DAEMON_OUT = ["--lcm-url", "file://{dir}/out.lcmlog?mode=w", "--seconds", "1", "--quiet"]
 DAEMON_OUTPUTS = ["out.lcmlog"]
+
+
+def lcm_log(channel, data):
+    """An LCM event log of one event (lcm's file format: sync word, event number, timestamp,
+    channel and data lengths, channel, data; big-endian)."""
+    name = channel.encode()
+    return struct.pack(">IqqII", 0xEDA1DA01, 0, 1, len(name), len(data)) + name + data
+
+
+def blobs_claiming_billions(env):
+    """A recorded frame set whose camera_count claims 2147483647 cameras in 604 bytes (the fuzz
+    corpus's regression input)."""
+    with open(os.path.join(HERE, "..", "fuzz", "corpus", "blobs_log", "counts-claim-billions"), "rb") as f:
+        return lcm_log("FINGERTRACK_BLOBS", f.read())
 
 
 def read(path):
@@ -195,6 +210,29 @@ CASES = [
          files={"b.lcmlog": "not an lcm log\n"},
          args=["--source", "blobs:{dir}/b.lcmlog", "--calibration", CALIB] + DAEMON_OUT,
          expect=["b.lcmlog"], absent=DAEMON_OUTPUTS),
+    dict(id="blobs_log_counts", what="a recorded frame set claiming 2147483647 cameras in 604 bytes",
+         tool="fingertrack-calibrate", files={"a.lcmlog": blobs_claiming_billions, "b.lcmlog": blobs_claiming_billions},
+         args=["--fit-glove", "{dir}/g.yaml", "--calibration", CALIB, "--glove", GLOVE,
+               "--glove-capture", "blobs:{dir}/a.lcmlog",
+               "--pivot-capture", "blobs:{dir}/b.lcmlog"],
+         expect=["a.lcmlog", "event 0: camera_count", "2147483647", "needs at least 25769803800 bytes"],
+         absent=["g.yaml"]),
+    # --- YAML files cv::FileStorage would hang on or recurse through --------------------------
+    dict(id="yaml_too_large", what="a config file over 1 MiB", tool="fingertrackd",
+         files={"c.yaml": cfg("source:\n  spec: sim\n") + "#" * (1 << 20) + "\n"},
+         args=["--config", "{dir}/c.yaml"] + DAEMON_OUT,
+         expect=["c.yaml", "size", "%d bytes" % (len(cfg("source:\n  spec: sim\n")) + (1 << 20) + 1), "must be at most 1048576 bytes"], absent=DAEMON_OUTPUTS),
+    dict(id="yaml_second_document", what="a glove file with a second document (OpenCV loops forever)",
+         tool="fingertrackd", files={"g.yaml": cfg("glove_id: 0\n...\n-x\n")},
+         args=["--glove", "{dir}/g.yaml"] + DAEMON_OUT,
+         expect=["g.yaml", "line 5", "follows the end of the document"], absent=DAEMON_OUTPUTS),
+    dict(id="yaml_indented_top", what="a calibration whose top-level keys are indented", tool="fingertrackd",
+         files={"cal.yaml": "  image_width: 1280\n"}, args=["--calibration", "{dir}/cal.yaml"] + DAEMON_OUT,
+         expect=["cal.yaml", "line 1", "must start at column 0"], absent=DAEMON_OUTPUTS),
+    dict(id="yaml_nesting", what="a calibration nesting [ 40 deep", tool="fingertrackd",
+         files={"cal.yaml": "image_width: " + "[" * 40 + "1" + "]" * 40 + "\n"},
+         args=["--calibration", "{dir}/cal.yaml"] + DAEMON_OUT,
+         expect=["cal.yaml", "line 1", "more than 32 deep"], absent=DAEMON_OUTPUTS),
     # --- points CSV (fingertrack-calibrate) -----------------------------------------------------
     dict(id="points_missing", what="points file does not exist", tool="fingertrack-calibrate",
          args=["--points", "{dir}/none.csv", "--image-size", "1280x1024", "--out", "{dir}/cal.yaml"],
@@ -273,7 +311,7 @@ def run_case(case, bin_dir):
             text = content(env) if callable(content) else content
             path = os.path.join(work, name)
             os.makedirs(os.path.dirname(path), exist_ok=True)
-            with open(path, "w") as f:
+            with open(path, "wb" if isinstance(text, bytes) else "w") as f:
                 f.write(text)
         for name in case.get("remove", []):
             os.remove(os.path.join(work, name))
