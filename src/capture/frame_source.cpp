@@ -30,11 +30,17 @@ TimeNs clockNs(clockid_t clock) noexcept {
 std::int64_t SequenceContinuation::next(std::int64_t device_sequence, TimeNs t_ns) noexcept {
   if (resumed_ && have_last_) {
     std::int64_t periods = 1;
-    if (period_ns_ > 0 && t_ns > last_t_ns_)
-      periods = std::max<std::int64_t>(1, std::llround(static_cast<double>(t_ns - last_t_ns_) / static_cast<double>(period_ns_)));
+    if (last_ > anchor_ && last_t_ns_ > anchor_t_ns_ && t_ns > last_t_ns_) {
+      // The mean period since the device (re)started: one interval's jitter would be multiplied
+      // by the periods of the absence.
+      const double period = static_cast<double>(last_t_ns_ - anchor_t_ns_) / static_cast<double>(last_ - anchor_);
+      periods = std::max<std::int64_t>(1, std::llround(static_cast<double>(t_ns - last_t_ns_) / period));
+    }
     offset_ = last_ + periods - device_sequence;
-  } else if (have_last_ && device_sequence + offset_ > last_ && t_ns > last_t_ns_) {
-    period_ns_ = (t_ns - last_t_ns_) / (device_sequence + offset_ - last_);
+  }
+  if (resumed_ || !have_last_) {
+    anchor_ = device_sequence + offset_;
+    anchor_t_ns_ = t_ns;
   }
   resumed_ = false;
   have_last_ = true;

@@ -13,6 +13,7 @@
 
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -536,6 +537,59 @@ TEST_F(FakeCameraTest, AVanishedCameraEndsItsStream) {
   EXPECT_EQ(status, GrabStatus::kDeviceLost);
   EXPECT_EQ(source->camera(0).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame)
       << "the other camera goes on";
+}
+
+// Issue 8: the camera comes back on its address. reconnect() refuses while nothing answers,
+// then opens the same camera with the same settings; frame numbers and counters go on.
+TEST_F(FakeCameraTest, AVanishedCameraIsReopenedWithItsSettingsOnceItAnswersAgain) {
+  AravisOptions options;
+  options.width_px = 256;
+  options.height_px = 128;
+  options.pixel_format = "Mono16";
+  auto source = openAravisSource(serials(), options);
+  source->start();
+  CameraStream& camera = source->camera(1);
+  const AravisCameraSettings before = source->settings(1);
+  CameraFrame frame;
+  // A second of frames: the period the numbering continues with is their mean.
+  ASSERT_EQ(camera.grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
+  const CameraFrame first = frame;
+  for (int k = 1; k < 25; ++k) ASSERT_EQ(camera.grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
+  const CameraFrame last_before = frame;
+  killFake(1);
+  GrabStatus status = GrabStatus::kFrame;
+  for (int attempt = 0; attempt < 60 && status != GrabStatus::kDeviceLost; ++attempt)
+    status = camera.grab(frame, 500'000'000);
+  ASSERT_EQ(status, GrabStatus::kDeviceLost);
+  EXPECT_FALSE(camera.reconnect()) << "nothing answers on the camera's address";
+  EXPECT_EQ(camera.grab(frame, kGrabTimeoutNs), GrabStatus::kDeviceLost);
+
+  ASSERT_EQ(startFakeCameras(), "");
+  ASSERT_TRUE(camera.reconnect());
+  ASSERT_EQ(camera.grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
+  const AravisCameraSettings after = source->settings(1);
+  EXPECT_EQ(after.device_id, before.device_id);
+  EXPECT_EQ(after.width_px, 256);
+  EXPECT_EQ(after.height_px, 128);
+  EXPECT_EQ(after.pixel_format, "Mono16");
+  EXPECT_EQ(frame.image.width_px, 256);
+  EXPECT_EQ(frame.image.height_px, 128);
+  // Numbered on from before the loss by the frame periods that passed, not from the new
+  // process's first block id. A period is the mean of the frames before the loss: a loaded fake
+  // camera skips a late frame without a gap in its ids, so its ids run slower than its 25 Hz.
+  const double period_ns = static_cast<double>(last_before.t_ns - first.t_ns) /
+                           static_cast<double>(last_before.sequence - first.sequence);
+  EXPECT_NEAR(period_ns, 1e9 / before.frame_rate_hz, 0.25e9 / before.frame_rate_hz);
+  const std::int64_t periods = std::llround(static_cast<double>(frame.t_ns - last_before.t_ns) / period_ns);
+  EXPECT_GT(periods, 10) << "the loss took seconds";
+  EXPECT_EQ(frame.sequence, last_before.sequence + periods);
+  EXPECT_EQ(frame.dropped_before, 0);
+  EXPECT_EQ(camera.stats().frames, 26) << "counters go on across the reconnect";
+  EXPECT_EQ(camera.stats().dropped, 0);
+  EXPECT_EQ(source->camera(0).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame)
+      << "the other camera was not touched";
+  source->stop();
+  EXPECT_FALSE(camera.reconnect()) << "a stopped source stays stopped";
 }
 
 }  // namespace

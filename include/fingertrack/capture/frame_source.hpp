@@ -58,7 +58,7 @@ TimeNs wallMinusMonotonicNs() noexcept;
 
 /// Frame numbers across a reconnect. A camera that comes back numbers its frames from its own
 /// start again; this goes on from the last number given out, advanced by the frame periods that
-/// passed (the period of the last frames before the loss), as if the camera had kept exposing:
+/// passed (the mean period from the device's start to its loss), as if it had kept exposing:
 /// the offsets between the cameras' numbers, which the pairer checks for slips, stay as they
 /// were. Those frames are not drops (nobody captured them) and are not counted as such.
 class SequenceContinuation {
@@ -74,7 +74,9 @@ class SequenceContinuation {
   std::int64_t offset_ = 0;
   std::int64_t last_ = 0;
   TimeNs last_t_ns_ = 0;
-  TimeNs period_ns_ = 0;
+  // The first frame since the device (re)started.
+  std::int64_t anchor_ = 0;
+  TimeNs anchor_t_ns_ = 0;
 };
 
 /// Cumulative counters of one camera, for FINGERTRACK_STATUS.
