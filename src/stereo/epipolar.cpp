@@ -346,7 +346,13 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
   // |sin(φ − φ_j)| ≤ tolerance_j / r_j, r_j its distance from the baseline axis (the normalised
   // distance from the line is ≥ r_j·|sin Δφ|) and tolerance_j = band_px / (smallest pixel scale).
   const size_t count_b = points_b.size();
-  const int buckets = std::clamp(static_cast<int>(4 * count_b), kMinBuckets, kMaxBuckets);
+  // With prior gating, only the usable points are bucketed: as many buckets as they need.
+  const auto usable_count_b =
+      usable_b == nullptr
+          ? count_b
+          : static_cast<size_t>(std::count_if(usable_b, usable_b + count_b,
+                                              [](std::uint8_t usable) { return usable != 0; }));
+  const int buckets = std::clamp(static_cast<int>(4 * usable_count_b), kMinBuckets, kMaxBuckets);
   scratch.first_bucket.resize(count_b);
   scratch.bucket_span.resize(count_b);
   scratch.pixel_jacobian_b.resize(count_b);
@@ -454,14 +460,30 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
   }
 }
 
-/// Marks the points within gate_px of one of `predicted` pixels.
+/// Marks the points within gate_px of one of `predicted` pixels. The predicted markers of one
+/// glove are close together in the image: most clutter is outside their bounding box (widened
+/// by the gate), which costs four comparisons instead of one distance per marker.
 void gatePoints(std::span<const ImagePoint> points, std::span<const Vec2> predicted,
                 double gate_px, std::vector<std::uint8_t>& usable) {
   usable.assign(points.size(), 0);
+  if (predicted.empty()) return;
+  Vec2 low = predicted.front();
+  Vec2 high = predicted.front();
+  for (const Vec2& pixel : predicted) {
+    low = low.cwiseMin(pixel);
+    high = high.cwiseMax(pixel);
+  }
+  low.array() -= gate_px;
+  high.array() += gate_px;
   const double gate_squared = gate_px * gate_px;
   for (size_t i = 0; i < points.size(); ++i) {
+    const Vec2& point = points[i].pixel;
+    if (!(point.x() >= low.x() && point.x() <= high.x() && point.y() >= low.y() &&
+          point.y() <= high.y())) {
+      continue;
+    }
     for (const Vec2& pixel : predicted) {
-      if ((points[i].pixel - pixel).squaredNorm() <= gate_squared) {
+      if ((point - pixel).squaredNorm() <= gate_squared) {
         usable[i] = 1;
         break;
       }

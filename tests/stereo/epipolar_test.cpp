@@ -6,7 +6,6 @@
 #include <iostream>
 #include <limits>
 #include <random>
-#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -17,6 +16,8 @@ namespace fingertrack {
 namespace {
 
 using testing::makeSyntheticRig;
+using testing::RigCase;
+using testing::rigCases;
 using testing::SyntheticRigSpec;
 using testing::uniformInBox;
 using testing::visibleInAll;
@@ -170,28 +171,9 @@ TEST(Triangulate, DegenerateGeometryIsRejectedWithoutNaN) {
   EXPECT_FALSE(triangulate(rig, bad_camera));
 }
 
-/// Rigs the two-view triangulation is checked on, as (rig, camera a, camera b).
-struct TwoViewCase {
-  std::string name;
-  Rig rig;
-  CameraIndex a, b;
-};
-
-std::vector<TwoViewCase> twoViewCases() {
-  std::vector<TwoViewCase> cases;
-  for (const double separation_deg : {40.0, 75.0, 110.0}) {
-    SyntheticRigSpec spec;
-    spec.separation_deg = separation_deg;
-    cases.push_back({"converging " + std::to_string(separation_deg), makeSyntheticRig(spec), 0, 1});
-  }
-  cases.push_back({"three cameras, 2 → 0", threeCameraRig(), 2, 0});
-  cases.push_back({"reversed", makeSyntheticRig(), 1, 0});
-  return cases;
-}
-
 TEST(TriangulateTwoView, NoiseFreePointsAreExact) {
   std::mt19937_64 rng(21);
-  for (const TwoViewCase& c : twoViewCases()) {
+  for (const RigCase& c : rigCases()) {
     const StereoPairGeometry pair(c.rig, c.a, c.b);
     ASSERT_TRUE(pair.valid) << c.name;
     for (int trial = 0; trial < 300; ++trial) {
@@ -213,7 +195,7 @@ TEST(TriangulateTwoView, WithPixelNoiseItIsTheMaximumLikelihoodPointOfTriangulat
   // accuracy of the candidates is unchanged. Noise from well below to far above a blob
   // centroid's, up to what still fits the 2 px band.
   std::mt19937_64 rng(22);
-  for (const TwoViewCase& c : twoViewCases()) {
+  for (const RigCase& c : rigCases()) {
     const StereoPairGeometry pair(c.rig, c.a, c.b);
     for (const double sigma_px : {0.1, 0.3, 1.0}) {
       std::normal_distribution<double> noise(0.0, sigma_px);

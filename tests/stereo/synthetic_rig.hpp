@@ -74,4 +74,52 @@ inline Vec3 uniformInBox(std::mt19937_64& rng, const Vec3& half_extent) {
   return Vec3(unit(rng), unit(rng), unit(rng)).cwiseProduct(half_extent);
 }
 
+inline Rig withDistortion(const Rig& rig, double k1, double k2) {
+  std::vector<RigCamera> cameras;
+  for (int i = 0; i < rig.cameraCount(); ++i) {
+    CameraIntrinsics intrinsics = rig.camera(i).model.intrinsics();
+    intrinsics.distortion[0] = k1;
+    intrinsics.distortion[1] = k2;
+    cameras.push_back({CameraModel(intrinsics), rig.camera(i).T_world_cam});
+  }
+  return Rig(std::move(cameras));
+}
+
+/// Two cameras with the same orientation side by side: the epipole is at infinity.
+inline Rig parallelRig() {
+  std::vector<RigCamera> cameras;
+  for (int i = 0; i < 2; ++i) {
+    Pose3 T_world_cam = Pose3::Identity();
+    T_world_cam.translation() = Vec3(-0.125 + 0.25 * i, 0.0, -1.0);
+    T_world_cam.linear() << 1, 0, 0, 0, 1, 0, 0, 0, 1;
+    cameras.push_back({CameraModel(syntheticIntrinsics(i)), T_world_cam});
+  }
+  return Rig(std::move(cameras));
+}
+
+/// The camera pairs the stereo tests run on: converging rigs at 40–110°, a pair of a
+/// three-camera rig, strong barrel and pincushion lenses (one reversed) and a parallel rig.
+struct RigCase {
+  const char* name;
+  Rig rig;
+  CameraIndex a, b;
+};
+
+inline std::vector<RigCase> rigCases() {
+  std::vector<RigCase> cases;
+  for (const double separation : {40.0, 75.0, 110.0}) {
+    SyntheticRigSpec spec;
+    spec.separation_deg = separation;
+    cases.push_back({"converging", makeSyntheticRig(spec), 0, 1});
+  }
+  SyntheticRigSpec three;
+  three.camera_count = 3;
+  three.separation_deg = 60.0;
+  cases.push_back({"three cameras, 2 → 0", makeSyntheticRig(three), 2, 0});
+  cases.push_back({"strong barrel", withDistortion(makeSyntheticRig(), -0.35, 0.12), 0, 1});
+  cases.push_back({"pincushion", withDistortion(makeSyntheticRig(), 0.2, 0.05), 1, 0});
+  cases.push_back({"parallel", parallelRig(), 0, 1});
+  return cases;
+}
+
 }  // namespace fingertrack::testing
