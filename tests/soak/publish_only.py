@@ -13,6 +13,7 @@ and the same holds after a listener has joined the group and received its messag
 """
 import argparse
 import os
+import shutil
 import socket
 import sys
 import tempfile
@@ -124,6 +125,7 @@ def main():
         check_sockets(daemon.pid, "with a listener", expected_members=2)
     finally:
         udpm_netns.stop(daemon)
+        shutil.rmtree(work, ignore_errors=True)
     print("publish_only: passed")
 
 

@@ -16,6 +16,7 @@ documented long run is `tests/soak/soak.py --daemon build/release/tools/daemon/f
 import argparse
 import json
 import os
+import shutil
 import statistics
 import sys
 import tempfile
@@ -74,6 +75,7 @@ def main():
         udpm_netns.stop(daemon)
     with open(os.path.join(work, "daemon.log")) as f:
         log = f.read()
+    shutil.rmtree(work, ignore_errors=True)
     if code != 0:
         udpm_netns.fail("fingertrackd exited with %d:\n%s" % (code, log))
     if len(rss) < args.seconds * 0.9 or len(statuses) < args.seconds * 0.5:
