@@ -61,7 +61,7 @@ Percentiles percentiles(std::vector<double> samples) {
 
 std::vector<AccuracyRun> defaultAccuracyRuns() {
   std::vector<AccuracyRun> runs;
-  for (const char* name : {"static", "slow", "fast", "clutter20", "occlusion"}) {
+  for (const char* name : {"static", "slow", "fast", "clutter20", "clutter50", "occlusion"}) {
     runs.push_back({name, sim::scenarioByName(name), {}, 0});
   }
   for (const char* name : {"grab", "nograb", "chess"}) {
@@ -131,10 +131,46 @@ EventScore scoreEvents(const std::vector<double>& detections_s,
   return score;
 }
 
+/// Identified markers against the true ones: errors, swaps and full chains.
+struct ChainScore {
+  Rms marker;
+  int swaps = 0, eligible = 0, full_chains = 0;
+  /// Frames with every marker drawn but at least one merged with another blob, and of those the
+  /// ones with the chain identified (its markers within kSwapDistance, merged or not).
+  int merged = 0, merged_full_chains = 0;
+
+  void add(const sim::FrameTruth& truth, const ChainMatch& chain) {
+    bool swapped = false;
+    for (int m = 0; m < kMarkerCount; ++m) {
+      if (!chain.found(m)) continue;
+      const double error = (chain.positions[static_cast<size_t>(m)] - truth.markers[static_cast<size_t>(m)]).norm();
+      if (error > kSwapDistance) {
+        swapped = true;
+        continue;
+      }
+      marker.add(error);
+    }
+    swaps += swapped ? 1 : 0;
+    if (truth.allVisible()) {
+      ++eligible;
+      full_chains += chain.full() && !swapped ? 1 : 0;
+    } else if (truth.allDrawn()) {
+      ++merged;
+      merged_full_chains += chain.full() && !swapped ? 1 : 0;
+    }
+  }
+
+  static double fraction(int part, int whole) {
+    return whole > 0 ? static_cast<double>(part) / whole : 0.0;
+  }
+  double fullChainFraction() const { return fraction(full_chains, eligible); }
+  double mergedFullChainFraction() const { return fraction(merged_full_chains, merged); }
+};
+
 /// Raw reconstruction of one frame against the truth: centroids, markers, chain, stage times.
 struct ReconstructionScore {
-  Rms centroid_px, marker;
-  int swaps = 0, eligible = 0, full_chains = 0;
+  Rms centroid_px;
+  ChainScore chain;
   Rms raw_tip;
   std::vector<double> segment_us, candidates_us, match_us, total_us;
 
@@ -153,21 +189,7 @@ struct ReconstructionScore {
         centroid_px.add(std::sqrt(d2));
       }
     }
-    bool swapped = false;
-    for (int m = 0; m < kMarkerCount; ++m) {
-      if (!r.chain.found(m)) continue;
-      const double error = (r.chain.positions[static_cast<size_t>(m)] - truth.markers[static_cast<size_t>(m)]).norm();
-      if (error > kSwapDistance) {
-        swapped = true;
-        continue;
-      }
-      marker.add(error);
-    }
-    swaps += swapped ? 1 : 0;
-    if (truth.allVisible()) {
-      ++eligible;
-      full_chains += r.chain.full() && !swapped ? 1 : 0;
-    }
+    chain.add(truth, r.chain);
     if (r.chain.full()) {
       raw_tip.add((tipPose(glove, chainPoseFromMarkers(r.chain.positions)).translation() -
                    truth.T_world_tip.translation()).norm());
@@ -177,12 +199,12 @@ struct ReconstructionScore {
   void writeInto(AccuracyResult& result) const {
     result.centroid_rmse_px = centroid_px.value();
     result.centroid_samples = centroid_px.n;
-    result.marker_rmse_mm = 1000.0 * marker.value();
-    result.marker_samples = marker.n;
-    result.identity_swaps = swaps;
-    result.eligible_frames = eligible;
-    result.full_chain_frames = full_chains;
-    result.full_chain_fraction = eligible > 0 ? static_cast<double>(full_chains) / eligible : 0.0;
+    result.marker_rmse_mm = 1000.0 * chain.marker.value();
+    result.marker_samples = chain.marker.n;
+    result.identity_swaps = chain.swaps;
+    result.eligible_frames = chain.eligible;
+    result.full_chain_frames = chain.full_chains;
+    result.full_chain_fraction = chain.fullChainFraction();
     result.raw_tip_rmse_mm = 1000.0 * raw_tip.value();
     result.raw_tip_samples = raw_tip.n;
     result.segment_us = percentiles(segment_us);
@@ -302,6 +324,7 @@ AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig
   sim::FrameTruth truth;
   Reconstruction reconstruction;
   ReconstructionScore raw;
+  ChainScore prior_chain;
   TrackingScore tracking;
   tracking.measurements.reserve(static_cast<size_t>(spec.frames));
   double render_ms = 0.0;
@@ -315,11 +338,18 @@ AccuracyResult runAccuracy(const AccuracyRun& run, const sim::SimRigOptions& rig
     // The raw reconstruction runs without a prior; the tracker on the same frames with its own.
     reconstructor.process(views, std::nullopt, reconstruction);
     raw.add(truth, reconstruction, believed_glove);
-    tracking.add(truth, tracker.process(truth.t_ns, views), tracker, simulator.script(),
-                 true_glove, believed_glove);
+    const TrackStep& step = tracker.process(truth.t_ns, views);
+    prior_chain.add(truth, step.reconstruction.chain);
+    tracking.add(truth, step, tracker, simulator.script(), true_glove, believed_glove);
   }
   result.render_ms_mean = spec.frames > 0 ? render_ms / spec.frames : 0.0;
   raw.writeInto(result);
+  result.prior_full_chain_frames = prior_chain.full_chains;
+  result.prior_full_chain_fraction = prior_chain.fullChainFraction();
+  result.prior_identity_swaps = prior_chain.swaps;
+  result.merged_frames = prior_chain.merged;
+  result.merged_full_chain_fraction = raw.chain.mergedFullChainFraction();
+  result.prior_merged_full_chain_fraction = prior_chain.mergedFullChainFraction();
   tracking.writeInto(result, spec, simulator.script().grabs());
   result.ekf_step_us =
       replayFilterSteps(tracking.measurements, believed_glove, believed_rig, options.filter);
@@ -390,6 +420,11 @@ std::string accuracyJson(const std::vector<AccuracyResult>& results, const std::
         {"eligible_frames", std::to_string(r.eligible_frames)},
         {"full_chain_fraction", number(r.full_chain_fraction)},
         {"identity_swaps", std::to_string(r.identity_swaps)},
+        {"prior_full_chain_fraction", number(r.prior_full_chain_fraction)},
+        {"prior_identity_swaps", std::to_string(r.prior_identity_swaps)},
+        {"merged_frames", std::to_string(r.merged_frames)},
+        {"merged_full_chain_fraction", number(r.merged_full_chain_fraction)},
+        {"prior_merged_full_chain_fraction", number(r.prior_merged_full_chain_fraction)},
         {"segment_p50_us", number(r.segment_us.p50)},
         {"segment_p99_us", number(r.segment_us.p99)},
         {"candidates_p50_us", number(r.candidates_us.p50)},
@@ -439,15 +474,18 @@ std::string accuracyJson(const std::vector<AccuracyResult>& results, const std::
 std::string accuracyTable(const std::vector<AccuracyResult>& results) {
   std::string table =
       "| scenario | frames | eligible | centroid RMSE px | marker RMSE mm | full chain | swaps | "
-      "segment p50/p99 µs | candidates p50/p99 µs | match p50/p99 µs |\n"
-      "|---|---|---|---|---|---|---|---|---|---|\n";
+      "full chain / swaps with prior | segment p50/p99 µs | candidates p50/p99 µs | "
+      "match p50/p99 µs |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|\n";
   char line[512];
   for (const AccuracyResult& r : results) {
     if (r.nees_runs > 0) continue;
     std::snprintf(line, sizeof line,
-                  "| %s | %d | %d | %.4f | %.4f | %.5f | %d | %.0f / %.0f | %.1f / %.1f | %.1f / %.1f |\n",
+                  "| %s | %d | %d | %.4f | %.4f | %.5f | %d | %.5f / %d | %.0f / %.0f | %.1f / %.1f | "
+                  "%.1f / %.1f |\n",
                   r.name.c_str(), r.frames, r.eligible_frames, r.centroid_rmse_px, r.marker_rmse_mm,
-                  r.full_chain_fraction, r.identity_swaps, r.segment_us.p50, r.segment_us.p99,
+                  r.full_chain_fraction, r.identity_swaps, r.prior_full_chain_fraction,
+                  r.prior_identity_swaps, r.segment_us.p50, r.segment_us.p99,
                   r.candidates_us.p50, r.candidates_us.p99, r.match_us.p50, r.match_us.p99);
     table += line;
   }

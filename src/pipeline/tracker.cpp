@@ -63,7 +63,8 @@ const TrackStep& Tracker::processBlobs(TimeNs t, std::span<const std::vector<Blo
 const TrackStep& Tracker::finishStep(TimeNs t, const std::optional<MarkerSet>& predicted,
                                      const std::optional<MarkerPrior>& prior) {
   // A wrong prediction can gate the true chain away; the chain found without a prior is the
-  // evidence that lets the filter recover.
+  // evidence that lets the filter recover. (Without a full chain the reconstructor has already
+  // replaced the candidates near the prior by all of them.)
   if (prior && !step_.reconstruction.chain.full()) {
     const ChainMatch with_prior = step_.reconstruction.chain;
     reconstructor_.rematch(std::nullopt, step_.reconstruction);
@@ -74,12 +75,15 @@ const TrackStep& Tracker::finishStep(TimeNs t, const std::optional<MarkerSet>& p
   m = FrameMeasurements{};
   m.t = t;
   const ChainMatch& chain = step_.reconstruction.chain;
+  bool all_measured = true;
   for (int k = 0; k < kMarkerCount; ++k) {
     const auto i = static_cast<size_t>(k);
-    m.marker_found[i] = chain.found(k);
-    if (chain.found(k)) m.markers[i] = chain.positions[i];
+    // An identified but unmeasurable marker (merged with a glint) is measured as a lost one.
+    m.marker_found[i] = chain.found(k) && step_.reconstruction.measurable[i];
+    if (m.marker_found[i]) m.markers[i] = chain.positions[i];
+    all_measured = all_measured && m.marker_found[i];
   }
-  if (predicted && !chain.full()) addSingleCameraObservations(*predicted);
+  if (predicted && !all_measured) addSingleCameraObservations(*predicted);
   const auto filter_start = std::chrono::steady_clock::now();
   const std::int64_t rejected_before = filter_.counters().markers_rejected;
   step_.filter = filter_.step(m);
@@ -87,7 +91,7 @@ const TrackStep& Tracker::finishStep(TimeNs t, const std::optional<MarkerSet>& p
   // the filter, not the chain, has lost the finger, so it restarts from the chain. One rejected
   // marker is more likely a marker biased by a neighbouring glint, which the filter rightly drops.
   constexpr std::int64_t kRejectedMarkersForRestart = 2;
-  if (chain.full() &&
+  if (all_measured &&
       filter_.counters().markers_rejected - rejected_before >= kRejectedMarkersForRestart &&
       filter_.start(m.markers, t)) {
     step_.filter = filter_.output();
@@ -104,15 +108,16 @@ void Tracker::addSingleCameraObservations(const MarkerSet& predicted) {
   const Reconstruction& r = step_.reconstruction;
   const Rig& rig = reconstructor_.rig();
   for (size_t c = 0; c < blob_used_.size(); ++c) blob_used_[c].assign(r.blobs[c].size(), false);
+  const FrameMeasurements& m = step_.measurements;
   for (int k = 0; k < kMarkerCount; ++k) {
-    if (!r.chain.found(k)) continue;
+    if (!m.marker_found[static_cast<size_t>(k)]) continue;
     const StereoCandidate& used = r.candidates[static_cast<size_t>(r.chain.candidate[static_cast<size_t>(k)])];
     blob_used_[static_cast<size_t>(used.camera_a)][static_cast<size_t>(used.blob_a)] = true;
     blob_used_[static_cast<size_t>(used.camera_b)][static_cast<size_t>(used.blob_b)] = true;
   }
   const double gate_sq = options_.image_association_px * options_.image_association_px;
   for (int k = 0; k < kMarkerCount; ++k) {
-    if (r.chain.found(k)) continue;
+    if (m.marker_found[static_cast<size_t>(k)]) continue;
     for (CameraIndex c = 0; c < rig.cameraCount(); ++c) {
       const std::optional<Vec2> pixel = rig.project(c, predicted[static_cast<size_t>(k)]);
       if (!pixel) continue;

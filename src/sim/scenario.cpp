@@ -78,10 +78,22 @@ ScenarioSpec slowDrift(const std::string& name, std::uint64_t seed) {
   return s;
 }
 
+/// `slow` among `spurious_per_image` spurious blobs per image: two in five are static
+/// reflections in the workspace (they triangulate like markers and the hand passes through
+/// them), the rest transient glints anywhere in the image; at 50 some merge with markers.
+ScenarioSpec clutter(const std::string& name, std::uint64_t seed, int spurious_per_image) {
+  ScenarioSpec s = slowDrift(name, seed);
+  s.frames = 6500;
+  s.static_reflections = spurious_per_image * 2 / 5;
+  s.glints_per_image = spurious_per_image - s.static_reflections;
+  return s;
+}
+
 }  // namespace
 
 std::vector<std::string> scenarioNames() {
-  return {"static", "slow", "fast", "clutter20", "occlusion", "grab", "nograb", "chess", "wave"};
+  return {"static", "slow",  "fast",  "clutter20", "clutter50", "occlusion",
+          "grab",   "nograb", "chess", "wave"};
 }
 
 ScenarioSpec scenarioByName(const std::string& name) {
@@ -98,13 +110,8 @@ ScenarioSpec scenarioByName(const std::string& name) {
     s.orientation_variation_deg = 8.0;
     return s;
   }
-  if (name == "clutter20") {
-    ScenarioSpec s = slowDrift(name, 104);
-    s.frames = 6500;
-    s.static_reflections = 8;
-    s.glints_per_image = 12;
-    return s;
-  }
+  if (name == "clutter20") return clutter(name, 104, 20);
+  if (name == "clutter50") return clutter(name, 110, 50);
   if (name == "occlusion") {
     ScenarioSpec s = slowDrift(name, 105);
     s.frames = 9000;

@@ -84,12 +84,19 @@ bool inCommonView(const Rig& rig, const ScenarioSpec& spec, const Vec3& p) {
 
 }  // namespace
 
-bool FrameTruth::allVisible() const {
-  for (const auto& camera : visible)
+namespace {
+
+bool allSet(const std::vector<std::array<bool, kMarkerCount>>& per_camera) {
+  for (const auto& camera : per_camera)
     for (bool v : camera)
       if (!v) return false;
-  return !visible.empty();
+  return !per_camera.empty();
 }
+
+}  // namespace
+
+bool FrameTruth::allVisible() const { return allSet(visible); }
+bool FrameTruth::allDrawn() const { return allSet(drawn); }
 
 Simulator::Simulator(Rig rig, GloveModel glove, ScenarioSpec spec, RenderOptions options)
     : rig_(scenarioRig(std::move(rig), spec)),
@@ -221,6 +228,7 @@ void Simulator::truthInto(int index, FrameTruth& truth) const {
   truth.radius_px.resize(static_cast<size_t>(cameras));
   truth.occluded.resize(static_cast<size_t>(cameras));
   truth.visible.resize(static_cast<size_t>(cameras));
+  truth.drawn.resize(static_cast<size_t>(cameras));
   std::vector<ClutterBlob> clutter_blobs;
   for (CameraIndex c = 0; c < cameras; ++c) {
     const auto ci = static_cast<size_t>(c);
@@ -243,6 +251,7 @@ void Simulator::truthInto(int index, FrameTruth& truth) const {
     for (int m = 0; m < kMarkerCount; ++m) {
       const auto mi = static_cast<size_t>(m);
       bool ok = in_image[mi] && !truth.occluded[ci][mi];
+      truth.drawn[ci][mi] = ok;
       const Vec2& p = truth.projected_px[ci][mi];
       const double r = truth.radius_px[ci][mi];
       for (int o = 0; ok && o < kMarkerCount; ++o) {

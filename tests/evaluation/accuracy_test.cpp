@@ -32,8 +32,20 @@ TEST_P(Accuracy, ChainIdentifiedWithoutSwapsAndCentroidsAccurate) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Scenarios, Accuracy,
-                         ::testing::Values("static", "slow", "fast", "clutter20", "occlusion",
-                                           "slow_glove_error", "slow_calibration_error"));
+                         ::testing::Values("static", "slow", "fast", "clutter20", "clutter50",
+                                           "occlusion", "slow_glove_error",
+                                           "slow_calibration_error"));
+
+// Issue 7: among 50 reflections per image, some merging with markers, the chain is identified
+// with the filter's prior in ≥ 99 % of the frames, merged ones included, with no identity swap.
+TEST(Accuracy, Clutter50ChainIdentifiedWithThePriorEvenWhereGlintsMergeWithMarkers) {
+  const AccuracyResult r = runAccuracy(shortRun("clutter50"));
+  ASSERT_GT(r.merged_frames, kFrames / 20) << "clutter50 must merge reflections with markers";
+  EXPECT_GE(r.prior_full_chain_fraction, 0.99);
+  EXPECT_GE(r.prior_merged_full_chain_fraction, 0.99);
+  EXPECT_EQ(r.prior_identity_swaps, 0);
+  EXPECT_EQ(r.identity_swaps, 0);
+}
 
 TEST(Accuracy, RawMarkersWithinAThirdOfAMillimetreWhenSlow) {
   for (const char* name : {"static", "slow"}) {
@@ -49,6 +61,8 @@ TEST(Accuracy, JsonHasTheKeysOfIssue2) {
   const std::string json = accuracyJson({r}, "test machine");
   for (const char* key : {"\"scenarios\"", "\"static\"", "\"frames\"", "\"centroid_rmse_px\"",
                           "\"marker_rmse_mm\"", "\"full_chain_fraction\"", "\"identity_swaps\"",
+                          "\"prior_full_chain_fraction\"", "\"prior_identity_swaps\"",
+                          "\"merged_frames\"", "\"prior_merged_full_chain_fraction\"",
                           "\"segment_p50_us\"", "\"segment_p99_us\"", "\"match_p50_us\"",
                           "\"match_p99_us\""}) {
     EXPECT_NE(json.find(key), std::string::npos) << key;
@@ -69,7 +83,8 @@ AccuracyResult trackedRun(const std::string& name, int frames) {
 }
 
 TEST(Tracking, FilterBeatsRawMarkersAndMeetsTheAccuracyGoals) {
-  for (const char* name : {"static", "slow", "fast", "clutter20", "occlusion", "grab", "nograb", "chess"}) {
+  for (const char* name :
+       {"static", "slow", "fast", "clutter20", "clutter50", "occlusion", "grab", "nograb", "chess"}) {
     const AccuracyResult r = trackedRun(name, 900);
     EXPECT_LE(r.tip_rmse_mm, r.raw_tip_rmse_mm) << name;
     EXPECT_LE(r.pointing_rmse_deg, 0.5) << name;

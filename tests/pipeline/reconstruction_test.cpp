@@ -1,8 +1,12 @@
 #include "fingertrack/pipeline/reconstruction.hpp"
 
+#include <array>
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 #include "fingertrack/core/input_error.hpp"
+#include "fingertrack/sim/simulator.hpp"
 
 namespace fingertrack {
 namespace {
@@ -35,6 +39,139 @@ TEST(Reconstructor, EmptyImagesGiveNoBlobsAndNoChain) {
   EXPECT_TRUE(out.blobs[0].empty());
   EXPECT_TRUE(out.candidates.empty());
   EXPECT_EQ(out.chain.foundCount(), 0);
+}
+
+
+/// A prior as the filter would give it: every marker predicted, `offset` away from the truth.
+MarkerPrior priorNear(const MarkerSet& truth, const Vec3& offset) {
+  MarkerPrior prior;
+  for (size_t k = 0; k < truth.size(); ++k) prior.positions[k] = truth[k] + offset;
+  prior.valid = {true, true, true, true};
+  return prior;
+}
+
+bool sameChain(const ChainMatch& a, const ChainMatch& b) {
+  for (int k = 0; k < kMarkerCount; ++k) {
+    if (a.found(k) != b.found(k)) return false;
+    if (a.found(k) && a.positions[static_cast<size_t>(k)] != b.positions[static_cast<size_t>(k)]) return false;
+  }
+  return true;
+}
+
+// The gates around the prior's reprojections are wide enough that the matcher, which only takes
+// candidates within prior_gate of a predicted marker, finds exactly the chain of the full search;
+// the full search is what runs without a prior.
+TEST(Reconstructor, CandidatesNearThePriorGiveTheChainOfTheFullSearch) {
+  sim::ScenarioSpec spec = sim::scenarioByName("clutter50");
+  spec.frames = 40;
+  const GloveModel glove;
+  sim::Simulator simulator(sim::makeRig(), glove, spec);
+  ReconstructionOptions full_search;
+  full_search.gate_candidates_by_prior = false;
+  ReconstructionOptions gated_only;
+  gated_only.near_prior_relaxation = 1.0;
+  Reconstructor reference(simulator.rig(), glove, full_search);
+  Reconstructor gated(simulator.rig(), glove, gated_only);
+  std::vector<Image> images;
+  std::vector<ImageView> views;
+  sim::FrameTruth truth;
+  Reconstruction a, b;
+  int full = 0, near_prior = 0;
+  size_t candidates_all = 0, candidates_near = 0;
+  for (int i = 0; i < spec.frames; ++i) {
+    simulator.render(i, images, truth);
+    views.clear();
+    for (const Image& image : images) views.push_back(image.view());
+    // Offsets up to most of the matcher's 15 mm gate, and one far outside it.
+    const Vec3 offset = (i % 4 == 3 ? 0.03 : 0.004 * (i % 4)) * Vec3(1.0, -0.5, 0.3).normalized();
+    const MarkerPrior prior = priorNear(truth.markers, offset);
+    reference.process(views, prior, a);
+    gated.process(views, prior, b);
+    EXPECT_TRUE(sameChain(a.chain, b.chain)) << "frame " << i;
+    full += b.chain.full() ? 1 : 0;
+    if (b.candidates_near_prior) {
+      ++near_prior;
+      candidates_near += b.candidates.size();
+      candidates_all += a.candidates.size();
+    }
+    EXPECT_FALSE(a.candidates_near_prior);
+    reference.process(views, std::nullopt, a);
+    gated.process(views, std::nullopt, b);
+    EXPECT_FALSE(b.candidates_near_prior);
+    EXPECT_EQ(a.candidates.size(), b.candidates.size());
+    EXPECT_TRUE(sameChain(a.chain, b.chain)) << "frame " << i << " without a prior";
+  }
+  EXPECT_GT(full, spec.frames / 2);
+  EXPECT_GT(near_prior, spec.frames / 2);
+  EXPECT_LT(3 * candidates_near, candidates_all) << "the gates must leave most of the clutter out";
+}
+
+TEST(Reconstructor, PriorGateCoversTheMatcherGateAndNeedsEveryMarker) {
+  sim::ScenarioSpec spec = sim::scenarioByName("static");
+  spec.frames = 1;
+  const sim::Simulator simulator(sim::makeRig(), GloveModel{}, spec);
+  const Reconstructor reconstructor(simulator.rig(), GloveModel{});
+  const sim::FrameTruth truth = simulator.truth(0);
+  MarkerPrior prior = priorNear(truth.markers, Vec3::Zero());
+  const std::optional<double> gate_px = reconstructor.priorGatePx(prior, EpipolarOptions{});
+  ASSERT_TRUE(gate_px.has_value());
+  // A point prior_gate away from a predicted marker, in any direction, projects inside the gate.
+  const double gate_m = reconstructor.options().matcher.prior_gate;
+  for (int k = 0; k < kMarkerCount; ++k) {
+    for (const Vec3& direction : std::array<Vec3, 4>{Vec3::UnitX(), Vec3::UnitY(), Vec3::UnitZ(), Vec3(1, 1, 1).normalized()}) {
+      for (CameraIndex c = 0; c < 2; ++c) {
+        const Vec3& p = truth.markers[static_cast<size_t>(k)];
+        const auto centre = simulator.rig().project(c, p);
+        const auto moved = simulator.rig().project(c, p + gate_m * direction);
+        ASSERT_TRUE(centre && moved);
+        EXPECT_LT((*moved - *centre).norm(), *gate_px);
+      }
+    }
+  }
+  prior.valid[2] = false;
+  EXPECT_FALSE(reconstructor.priorGatePx(prior, EpipolarOptions{}).has_value());
+  prior = priorNear(truth.markers, Vec3::Zero());
+  prior.positions[1].x() = std::nan("");
+  EXPECT_FALSE(reconstructor.priorGatePx(prior, EpipolarOptions{}).has_value());
+}
+
+// A glint merged with a marker pulls its centroid out of the epipolar band: the widened search
+// near the prior still identifies the chain there, without taking a wrong blob.
+TEST(Reconstructor, WidenedSearchNearThePriorIdentifiesMarkersMergedWithGlints) {
+  sim::ScenarioSpec spec = sim::scenarioByName("clutter50");
+  spec.frames = 2000;
+  const GloveModel glove;
+  sim::Simulator simulator(sim::makeRig(), glove, spec);
+  ReconstructionOptions strict;
+  strict.near_prior_relaxation = 1.0;
+  Reconstructor strict_search(simulator.rig(), glove, strict);
+  Reconstructor widened(simulator.rig(), glove);
+  std::vector<Image> images;
+  std::vector<ImageView> views;
+  sim::FrameTruth truth;
+  Reconstruction a, b;
+  int merged = 0, strict_full = 0, widened_full = 0;
+  for (int i = 0; i < spec.frames; ++i) {
+    truth = simulator.truth(i);
+    if (truth.allVisible() || !truth.allDrawn()) continue;
+    ++merged;
+    simulator.render(i, images, truth);
+    views.clear();
+    for (const Image& image : images) views.push_back(image.view());
+    const MarkerPrior prior = priorNear(truth.markers, Vec3(0.0005, 0.0, 0.0));
+    strict_search.process(views, prior, a);
+    widened.process(views, prior, b);
+    strict_full += a.chain.full() ? 1 : 0;
+    widened_full += b.chain.full() ? 1 : 0;
+    for (int k = 0; k < kMarkerCount; ++k) {
+      if (!b.chain.found(k)) continue;
+      EXPECT_LT((b.chain.positions[static_cast<size_t>(k)] - truth.markers[static_cast<size_t>(k)]).norm(), 0.005)
+          << "frame " << i << " marker " << k;
+    }
+  }
+  ASSERT_GT(merged, 100) << "clutter50 must merge glints with markers";
+  EXPECT_LT(strict_full, merged) << "no merged frame needs the widened search: the test shows nothing";
+  EXPECT_EQ(widened_full, merged);
 }
 
 }  // namespace

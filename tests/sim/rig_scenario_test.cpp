@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <utility>
 
 #include "fingertrack/core/input_error.hpp"
 #include "fingertrack/sim/simulator.hpp"
@@ -82,11 +83,14 @@ TEST(Scenarios, ValidateRejectsExposureLongerThanTheFrame) {
   EXPECT_EQ(v.front().key, "exposure_s");
 }
 
-TEST(Scenarios, Clutter20HasTwentySpuriousBlobsPerImage) {
-  const ScenarioSpec spec = scenarioByName("clutter20");
-  EXPECT_EQ(spec.static_reflections + spec.glints_per_image, 20);
-  EXPECT_GT(spec.static_reflections, 0);
-  EXPECT_GT(spec.glints_per_image, 0);
+TEST(Scenarios, ClutterScenariosHaveTheirCountOfSpuriousBlobsPerImage) {
+  for (const auto& [name, count] : {std::pair{"clutter20", 20}, std::pair{"clutter50", 50}}) {
+    const ScenarioSpec spec = scenarioByName(name);
+    EXPECT_EQ(spec.static_reflections + spec.glints_per_image, count) << name;
+    EXPECT_GT(spec.static_reflections, 0) << name;
+    EXPECT_GT(spec.glints_per_image, 0) << name;
+    EXPECT_EQ(spec.motion, MotionKind::kDrift) << name;
+  }
 }
 
 TEST(Chess, SquaresAndMovesFollowTheBoardGeometry) {

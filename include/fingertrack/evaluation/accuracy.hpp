@@ -48,6 +48,17 @@ struct AccuracyResult {
   int full_chain_frames = 0;
   double full_chain_fraction = 0.0;
   int identity_swaps = 0;
+  /// The same for the tracker's own reconstruction of each frame, which the filter's prediction
+  /// guided (the prior; the tracker falls back to the chain found without it).
+  int prior_full_chain_frames = 0;
+  double prior_full_chain_fraction = 0.0;
+  int prior_identity_swaps = 0;
+  /// Frames with all four markers drawn in both views but not eligible, because at least one
+  /// merges with another blob (clutter); the fraction of them with the chain identified, raw and
+  /// with the prior.
+  int merged_frames = 0;
+  double merged_full_chain_fraction = 0.0;
+  double prior_merged_full_chain_fraction = 0.0;
   Percentiles segment_us, candidates_us, match_us, reconstruct_us;
   double render_ms_mean = 0.0;
 

@@ -88,8 +88,12 @@ struct FrameTruth {
   /// Per camera: in the image, not occluded and not merged with another drawn blob (centre
   /// distance < radius sum + 1 px, against markers and clutter alike).
   std::vector<std::array<bool, kMarkerCount>> visible;
+  /// Per camera: in the image and not occluded, merged with another blob or not.
+  std::vector<std::array<bool, kMarkerCount>> drawn;
 
   bool allVisible() const;
+  /// Every marker drawn in every view; with !allVisible() at least one merges with another blob.
+  bool allDrawn() const;
 };
 
 /// A clutter blob drawn in one image: a static reflection or a transient glint.
