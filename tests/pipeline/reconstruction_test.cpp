@@ -58,30 +58,48 @@ bool sameChain(const ChainMatch& a, const ChainMatch& b) {
   return true;
 }
 
+/// clutter50 frames rendered on demand, for reconstructors with different options.
+struct Clutter50Frames {
+  explicit Clutter50Frames(int frames) : simulator(sim::makeRig(), GloveModel{}, spec(frames)) {}
+  static sim::ScenarioSpec spec(int frames) {
+    sim::ScenarioSpec s = sim::scenarioByName("clutter50");
+    s.frames = frames;
+    return s;
+  }
+  Reconstructor reconstructor(const ReconstructionOptions& options) const {
+    return Reconstructor(simulator.rig(), GloveModel{}, options);
+  }
+  const std::vector<ImageView>& render(int index) {
+    simulator.render(index, images, truth);
+    views.clear();
+    for (const Image& image : images) views.push_back(image.view());
+    return views;
+  }
+
+  sim::Simulator simulator;
+  std::vector<Image> images;
+  std::vector<ImageView> views;
+  sim::FrameTruth truth;
+};
+
 // The gates around the prior's reprojections are wide enough that the matcher, which only takes
 // candidates within prior_gate of a predicted marker, finds exactly the chain of the full search;
 // the full search is what runs without a prior.
 TEST(Reconstructor, CandidatesNearThePriorGiveTheChainOfTheFullSearch) {
-  sim::ScenarioSpec spec = sim::scenarioByName("clutter50");
-  spec.frames = 40;
-  const GloveModel glove;
-  sim::Simulator simulator(sim::makeRig(), glove, spec);
+  constexpr int kFrames = 40;
+  Clutter50Frames frames(kFrames);
   ReconstructionOptions full_search;
   full_search.gate_candidates_by_prior = false;
   ReconstructionOptions gated_only;
   gated_only.near_prior_relaxation = 1.0;
-  Reconstructor reference(simulator.rig(), glove, full_search);
-  Reconstructor gated(simulator.rig(), glove, gated_only);
-  std::vector<Image> images;
-  std::vector<ImageView> views;
-  sim::FrameTruth truth;
+  Reconstructor reference = frames.reconstructor(full_search);
+  Reconstructor gated = frames.reconstructor(gated_only);
+  const sim::FrameTruth& truth = frames.truth;
   Reconstruction a, b;
   int full = 0, near_prior = 0;
   size_t candidates_all = 0, candidates_near = 0;
-  for (int i = 0; i < spec.frames; ++i) {
-    simulator.render(i, images, truth);
-    views.clear();
-    for (const Image& image : images) views.push_back(image.view());
+  for (int i = 0; i < kFrames; ++i) {
+    const std::vector<ImageView>& views = frames.render(i);
     // Offsets up to most of the matcher's 15 mm gate, and one far outside it.
     const Vec3 offset = (i % 4 == 3 ? 0.03 : 0.004 * (i % 4)) * Vec3(1.0, -0.5, 0.3).normalized();
     const MarkerPrior prior = priorNear(truth.markers, offset);
@@ -101,8 +119,8 @@ TEST(Reconstructor, CandidatesNearThePriorGiveTheChainOfTheFullSearch) {
     EXPECT_EQ(a.candidates.size(), b.candidates.size());
     EXPECT_TRUE(sameChain(a.chain, b.chain)) << "frame " << i << " without a prior";
   }
-  EXPECT_GT(full, spec.frames / 2);
-  EXPECT_GT(near_prior, spec.frames / 2);
+  EXPECT_GT(full, kFrames / 2);
+  EXPECT_GT(near_prior, kFrames / 2);
   EXPECT_LT(3 * candidates_near, candidates_all) << "the gates must leave most of the clutter out";
 }
 
@@ -138,32 +156,28 @@ TEST(Reconstructor, PriorGateCoversTheMatcherGateAndNeedsEveryMarker) {
 // A glint merged with a marker pulls its centroid out of the epipolar band: the widened search
 // near the prior still identifies the chain there, without taking a wrong blob.
 TEST(Reconstructor, WidenedSearchNearThePriorIdentifiesMarkersMergedWithGlints) {
-  sim::ScenarioSpec spec = sim::scenarioByName("clutter50");
-  spec.frames = 2000;
-  const GloveModel glove;
-  sim::Simulator simulator(sim::makeRig(), glove, spec);
+  constexpr int kFrames = 2000;
+  Clutter50Frames frames(kFrames);
   ReconstructionOptions strict;
   strict.near_prior_relaxation = 1.0;
-  Reconstructor strict_search(simulator.rig(), glove, strict);
-  Reconstructor widened(simulator.rig(), glove);
-  std::vector<Image> images;
-  std::vector<ImageView> views;
-  sim::FrameTruth truth;
+  Reconstructor strict_search = frames.reconstructor(strict);
+  Reconstructor widened = frames.reconstructor({});
+  const sim::FrameTruth& truth = frames.truth;
   Reconstruction a, b;
-  int merged = 0, strict_full = 0, widened_full = 0;
-  for (int i = 0; i < spec.frames; ++i) {
-    truth = simulator.truth(i);
-    if (truth.allVisible() || !truth.allDrawn()) continue;
+  int merged = 0, strict_full = 0, widened_full = 0, unmeasurable = 0;
+  for (int i = 0; i < kFrames; ++i) {
+    const sim::FrameTruth peek = frames.simulator.truth(i);
+    if (peek.allVisible() || !peek.allDrawn()) continue;
     ++merged;
-    simulator.render(i, images, truth);
-    views.clear();
-    for (const Image& image : images) views.push_back(image.view());
+    const std::vector<ImageView>& views = frames.render(i);
     const MarkerPrior prior = priorNear(truth.markers, Vec3(0.0005, 0.0, 0.0));
     strict_search.process(views, prior, a);
     widened.process(views, prior, b);
     strict_full += a.chain.full() ? 1 : 0;
     widened_full += b.chain.full() ? 1 : 0;
     for (int k = 0; k < kMarkerCount; ++k) {
+      EXPECT_TRUE(a.measurable[static_cast<size_t>(k)]) << "the normal search measures all it finds";
+      unmeasurable += b.measurable[static_cast<size_t>(k)] ? 0 : 1;
       if (!b.chain.found(k)) continue;
       EXPECT_LT((b.chain.positions[static_cast<size_t>(k)] - truth.markers[static_cast<size_t>(k)]).norm(), 0.005)
           << "frame " << i << " marker " << k;
@@ -172,6 +186,7 @@ TEST(Reconstructor, WidenedSearchNearThePriorIdentifiesMarkersMergedWithGlints) 
   ASSERT_GT(merged, 100) << "clutter50 must merge glints with markers";
   EXPECT_LT(strict_full, merged) << "no merged frame needs the widened search: the test shows nothing";
   EXPECT_EQ(widened_full, merged);
+  EXPECT_GT(unmeasurable, 0) << "the pulled centroids must be marked unmeasurable";
 }
 
 }  // namespace

@@ -92,7 +92,11 @@ std::vector<bench::DocSection> accuracySections(const AccuracyReport& report) {
            "Raw reconstruction only: segmentation, epipolar candidates, triangulation and the chain\n"
            "matcher, no filter. `eligible` counts frames with all four markers visible in both views;\n"
            "`full chain` is the fraction of those with the chain identified; `swaps` counts frames\n"
-           "with an identified marker more than 5 mm from its own true marker. `slow_glove_error`\n"
+           "with an identified marker more than 5 mm from its own true marker; `with prior` is the\n"
+           "same for the tracker's own reconstruction, which the filter's prediction guided. Frames\n"
+           "where a marker merges with a reflection are not eligible; the JSON counts them\n"
+           "(`merged_frames`) and gives their full-chain fractions (`merged_full_chain_fraction`,\n"
+           "`prior_merged_full_chain_fraction`). `slow_glove_error`\n"
            "gives the tracker link lengths 0.5 mm off; `slow_calibration_error` a calibration with\n"
            "0.2 % focal and 0.05° rotation error. Timings are per stereo pair on one core.\n\n" +
                report.table},
