@@ -47,6 +47,9 @@ Reconstructor::Reconstructor(Rig rig, GloveModel glove, ReconstructionOptions op
   throwIfInvalid("reconstruction options", options_.validate());
   throwIfInvalid("glove", glove_.validate());
   segment_scratch_.resize(static_cast<size_t>(rig_.cameraCount()));
+  if (options_.segment_on_two_cores && rig_.cameraCount() == 2) {
+    pair_segmenter_ = std::make_unique<PairSegmenter>();
+  }
   const double relax = options_.near_prior_relaxation;
   relaxed_epipolar_ = options_.epipolar;
   relaxed_epipolar_.band_px *= relax;
@@ -63,8 +66,12 @@ void Reconstructor::process(std::span<const ImageView> images,
   out.points.resize(cameras);
 
   const auto start = Clock::now();
-  for (size_t i = 0; i < cameras && i < images.size(); ++i) {
-    segment(images[i], options_.segment, segment_scratch_[i], out.blobs[i]);
+  if (pair_segmenter_ && images.size() >= 2) {
+    pair_segmenter_->segment(images[0], images[1], options_.segment, out.blobs[0], out.blobs[1]);
+  } else {
+    for (size_t i = 0; i < cameras && i < images.size(); ++i) {
+      segment(images[i], options_.segment, segment_scratch_[i], out.blobs[i]);
+    }
   }
   out.times.segment_us = microsecondsSince(start);
   processBlobs(prior, out);

@@ -153,6 +153,32 @@ TEST(Reconstructor, PriorGateCoversTheMatcherGateAndNeedsEveryMarker) {
   EXPECT_FALSE(reconstructor.priorGatePx(prior, EpipolarOptions{}).has_value());
 }
 
+TEST(Reconstructor, TwoCoreSegmentationGivesTheSameBlobsAndChains) {
+  constexpr int kFrames = 30;
+  Clutter50Frames frames(kFrames);
+  ReconstructionOptions two_cores;
+  two_cores.segment_on_two_cores = true;
+  Reconstructor one = frames.reconstructor({});
+  Reconstructor two = frames.reconstructor(two_cores);
+  Reconstruction a, b;
+  int full = 0;
+  for (int i = 0; i < kFrames; ++i) {
+    const std::vector<ImageView>& views = frames.render(i);
+    one.process(views, std::nullopt, a);
+    two.process(views, std::nullopt, b);
+    ASSERT_EQ(a.blobs.size(), b.blobs.size());
+    for (size_t c = 0; c < a.blobs.size(); ++c) {
+      ASSERT_EQ(a.blobs[c].size(), b.blobs[c].size()) << "frame " << i;
+      for (size_t k = 0; k < a.blobs[c].size(); ++k) {
+        EXPECT_EQ(a.blobs[c][k].centroid_px, b.blobs[c][k].centroid_px) << "frame " << i;
+      }
+    }
+    EXPECT_TRUE(sameChain(a.chain, b.chain)) << "frame " << i;
+    full += b.chain.full() ? 1 : 0;
+  }
+  EXPECT_GT(full, kFrames / 2);
+}
+
 // A glint merged with a marker pulls its centroid out of the epipolar band: the widened search
 // near the prior still identifies the chain there, without taking a wrong blob.
 TEST(Reconstructor, WidenedSearchNearThePriorIdentifiesMarkersMergedWithGlints) {

@@ -13,10 +13,7 @@
 namespace fingertrack {
 namespace {
 
-TEST(TrackerAllocation, NothingPerStepOnceGrownInClutter) {
-#if defined(__SANITIZE_ADDRESS__)
-  GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
-#endif
+void expectNoAllocationPerStep(bool segment_on_two_cores) {
   constexpr int kPairs = 24;
   sim::ScenarioSpec spec = sim::scenarioByName("clutter50");
   spec.frames = kPairs;
@@ -27,7 +24,9 @@ TEST(TrackerAllocation, NothingPerStepOnceGrownInClutter) {
   for (int i = 0; i < kPairs; ++i) simulator.render(i, pairs[static_cast<size_t>(i)], truth);
   const TimeNs period_ns = simulator.frameTime(1) - simulator.frameTime(0);
 
-  Tracker tracker(simulator.rig(), glove);
+  TrackerOptions options;
+  options.reconstruction.segment_on_two_cores = segment_on_two_cores;
+  Tracker tracker(simulator.rig(), glove, options);  // a worker thread starts here, if asked
   std::vector<ImageView> views(2);
   std::int64_t step = 0;
   int full_chains = 0, near_prior = 0;
@@ -55,6 +54,20 @@ TEST(TrackerAllocation, NothingPerStepOnceGrownInClutter) {
   EXPECT_EQ(g_allocations.load(), 0);
   EXPECT_GT(full_chains, 3 * kPairs);
   EXPECT_GT(near_prior, 3 * kPairs) << "the steps must run the search near the prior";
+}
+
+TEST(TrackerAllocation, NothingPerStepOnceGrownInClutter) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
+#endif
+  expectNoAllocationPerStep(false);
+}
+
+TEST(TrackerAllocation, NothingPerStepOnceGrownWithTwoCoreSegmentation) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
+#endif
+  expectNoAllocationPerStep(true);
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 // return values; the only memory kept between frames is scratch space and output capacity, so
 // the steady state allocates nothing.
 #include <array>
+#include <memory>
 #include <optional>
 #include <span>
 #include <vector>
@@ -13,6 +14,7 @@
 #include "fingertrack/matching/chain_matcher.hpp"
 #include "fingertrack/model/glove.hpp"
 #include "fingertrack/stereo/epipolar.hpp"
+#include "fingertrack/vision/pair_segmenter.hpp"
 #include "fingertrack/vision/segmentation.hpp"
 #include "fingertrack/vision/static_mask.hpp"
 
@@ -34,6 +36,9 @@ struct ReconstructionOptions {
   /// band, and only the prior makes such a wide search safe (few blobs, all gated by it). The
   /// full search follows if that fails too. 1: no second search.
   double near_prior_relaxation = 2.0;
+  /// Segment a stereo pair's two images at the same time, image 1 on a worker thread that the
+  /// reconstructor starts once (PairSegmenter); the same blobs as on one core.
+  bool segment_on_two_cores = false;
 
   /// Violations keyed "segment.…", "epipolar.…", "matcher.…".
   Violations validate() const;
@@ -107,6 +112,8 @@ class Reconstructor {
   EpipolarOptions relaxed_epipolar_;
   MatcherOptions relaxed_matcher_;
   std::vector<SegmentScratch> segment_scratch_;
+  /// Only with segment_on_two_cores and two cameras.
+  std::unique_ptr<PairSegmenter> pair_segmenter_;
   std::vector<Vec2> centroids_;
   StereoScratch stereo_scratch_;
   MatcherScratch matcher_scratch_;
