@@ -65,8 +65,6 @@ void checkBeforeParsing(const std::string& path, const std::string& text) {
     if (!content_seen) {
       if (line.front() == '%') continue;  // a directive
       if (line.front() == ' ') fail("the top-level keys must start at column 0");
-      if (line.front() == '[' || line.front() == '{' || line.front() == '-')
-        fail("the top level must be a map of keys");
       content_seen = true;
     }
     // Quoted text holds no nesting; quotes do not span lines here (OpenCV's strings cannot).

@@ -115,7 +115,6 @@ TEST(YamlMap, OneDocumentWithItsMarkersAndTrailingCommentsIsRead) {
   const InputError second = openError(writeTemp("second", "a: 1\n---\nb: 2\n"));
   EXPECT_EQ(second.key(), "line 2");
   EXPECT_EQ(second.rule(), "starts a second document; one document per file");
-  EXPECT_EQ(openError(writeTemp("flow_root", "{a: 1}\n")).rule(), "the top level must be a map of keys");
 }
 
 TEST(YamlMap, AFileOverTheSizeLimitIsRefusedOneAtTheLimitIsRead) {

@@ -9,8 +9,8 @@
 // after the first collection whose start it skips blindly, e.g. "a: 1\n...\n-x"), recurses once
 // per nesting level, and reads whatever size it is given. So a file must
 //   - be at most kMaxYamlFileBytes long (fingertrack's files are a few kB);
-//   - hold one document whose top level is a block map starting at column 0 (a "---" line, if
-//     any, holds nothing else but a comment), with nothing but comments after a "..." line;
+//   - hold one document whose top-level keys start at column 0 (a "---" line, if any, holds
+//     nothing else but a comment), with nothing but comments after a "..." line;
 //   - nest flow collections ([ ] and { }) at most kMaxYamlFlowNesting deep.
 #include <cstddef>
 #include <memory>
