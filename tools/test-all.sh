@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Installs the dependencies, builds fingertrack and runs the whole test suite, printing the time
-# of each stage. This is the README's test command and exactly what CI (.ci/run) runs (the fuzz
-# targets' libFuzzer runs are not a stage yet: see README, "Reliability"):
-#   release   the optimised build and every test (unit, end to end, service, bad input, benchmarks' smoke tests)
+# of each stage. This is the README's test command and exactly what CI (.ci/run) runs:
+#   release   the optimised build and every test (unit, end to end, service, bad input, soak, benchmarks' smoke tests)
 #   tsan      the tests of the threaded code under ThreadSanitizer
+#   asan      clang-14 with AddressSanitizer + UndefinedBehaviorSanitizer: the unit and threaded suites
+#   fuzz      each libFuzzer target 30 s on its corpus, in the same clang tree (tools/fuzz-short.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 stage() {
@@ -21,3 +22,7 @@ stage test ctest --preset release -j2
 stage tsan-configure cmake --preset tsan
 stage tsan-build cmake --build --preset tsan
 stage tsan-test ctest --preset tsan -j2
+stage asan-configure cmake --preset sanitize
+stage asan-build cmake --build --preset sanitize
+stage asan-test ctest --preset asan -j2
+stage fuzz bash tools/fuzz-short.sh

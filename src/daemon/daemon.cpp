@@ -1,6 +1,5 @@
 #include "fingertrack/daemon/daemon.hpp"
 
-#include <lcm/eventlog.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -24,6 +23,7 @@
 #include "fingertrack/daemon/service_notifier.hpp"
 #include "fingertrack/publish/lcm_publisher.hpp"
 #include "fingertrack/publish/messages.hpp"
+#include "fingertrack/publish/recorded_blobs.hpp"
 #include "fingertrack/publish/step_publisher.hpp"
 #include "fingertrack/sim/sim_rig.hpp"
 #include "fingertrack/sim/simulator.hpp"
@@ -196,20 +196,18 @@ struct Daemon::Impl {
     }
   }
 
-  /// A blobs: log must open and hold recorded blobs, or the replay would end at once, silently.
+  /// A blobs: log must open, hold recorded blobs and every one of them whole, or the replay would
+  /// end at once, silently, or stop half-way: every event is checked before anything starts.
   void checkBlobsLog() const {
-    lcm_eventlog_t* log = lcm_eventlog_create(spec.argument.c_str(), "r");
-    if (log == nullptr)
-      throw InputError("--source", "source.spec", config.source, "cannot be read as an LCM log");
-    bool found = false;
-    for (int i = 0; i < 1000 && !found; ++i) {
-      lcm_eventlog_event_t* event = lcm_eventlog_read_next_event(log);
-      if (event == nullptr) break;
-      found = std::string_view(event->channel, static_cast<std::size_t>(event->channellen)) == kBlobsChannel;
-      lcm_eventlog_free_event(event);
+    std::int64_t events = 0;
+    try {
+      events = RecordedBlobsLog(spec.argument).checkRemaining();
+    } catch (const InputError& error) {
+      // The file itself is named by the option; a broken event by the file, event and field.
+      if (!error.key().empty()) throw;
+      throw InputError("--source", "source.spec", config.source, error.rule());
     }
-    lcm_eventlog_destroy(log);
-    if (!found)
+    if (events == 0)
       throw InputError("--source", "source.spec", config.source,
                        std::string("holds no ") + kBlobsChannel + " events (write one with --record)");
   }
@@ -418,6 +416,13 @@ struct Daemon::Impl {
       for (CameraIndex c = 0; c < source->cameraCount(); ++c)
         status.cameras.push_back(source->camera(c).stats());
     status.camera_health = camera_health;
+    for (std::size_t c = 0; c < status.camera_health.size(); ++c) {
+      CameraHealth& health = status.camera_health[c];
+      health.reconnects = c < reconnects.size() ? reconnects[c].load() : 0;
+      health.sequence_slips = pairing.slips[c];
+      health.time_jumps = pairing.time_jumps[c];
+    }
+    status.sets_held_back = pairing.held_back;
     status.filter = tracker->filter().counters();
     status.pairs_made = pairing.sets;
     status.pairs_unpaired = frames_unpaired;
@@ -436,9 +441,6 @@ struct Daemon::Impl {
     status.link_length_residual_mm = calibration_health->residualRmsMm();
     status.calibration_ok = calibration_health->ok();
     toStatus(status, status_message);
-    // toStatus (publish) knows nothing of reconnects; the fixed-size field is filled here.
-    static_assert(sizeof(status_t::camera_reconnects) / sizeof(status_t::camera_reconnects[0]) == kMaxCameras);
-    for (std::size_t c = 0; c < reconnects.size(); ++c) status_message.camera_reconnects[c] = reconnects[c].load();
     publisher->publish(kStatusChannel, status_message);
     if (recorder) recorder->publish(kStatusChannel, status_message);
     notifier.status(statusText(state, published));
@@ -654,27 +656,18 @@ struct Daemon::Impl {
   }
 
   DaemonExit runBlobs(const std::atomic<bool>& stop, bool live_status) {
-    lcm_eventlog_t* log = lcm_eventlog_create(spec.argument.c_str(), "r");
-    if (log == nullptr)
-      throw InputError(spec.argument, "source.spec", config.source, "cannot be read as an LCM log");
+    RecordedBlobsLog log(spec.argument);
     replay_blobs.resize(static_cast<std::size_t>(rig.cameraCount()));
-    while (!stop.load() && !timeUp(monotonicNowNs())) {
-      lcm_eventlog_event_t* event = lcm_eventlog_read_next_event(log);
-      if (event == nullptr) break;
-      if (std::string_view(event->channel, static_cast<std::size_t>(event->channellen)) == kBlobsChannel &&
-          blobs_message.decode(event->data, 0, static_cast<int>(event->datalen)) > 0) {
-        fromBlobs(blobs_message, replay_blobs);
-        const TrackStep& step = tracker->processBlobs(blobs_message.t_ns, replay_blobs);
-        const TimeNs wall_offset = blobs_message.utime * 1000 - blobs_message.t_ns;
-        track(blobs_message.t_ns, blobs_message.sequence, monotonicNowNs(), wall_offset, step);
-        ++sets_tracked;
-        last_step = &step;
-        notifier.frameFlowed(monotonicNowNs());
-        periodic(&step, live_status);
-      }
-      lcm_eventlog_free_event(event);
+    while (!stop.load() && !timeUp(monotonicNowNs()) && log.next(blobs_message)) {
+      fromBlobs(blobs_message, replay_blobs);
+      const TrackStep& step = tracker->processBlobs(blobs_message.t_ns, replay_blobs);
+      const TimeNs wall_offset = blobs_message.utime * 1000 - blobs_message.t_ns;
+      track(blobs_message.t_ns, blobs_message.sequence, monotonicNowNs(), wall_offset, step);
+      ++sets_tracked;
+      last_step = &step;
+      notifier.frameFlowed(monotonicNowNs());
+      periodic(&step, live_status);
     }
-    lcm_eventlog_destroy(log);
     return DaemonExit::kStopped;
   }
 };

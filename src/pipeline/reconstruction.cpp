@@ -47,6 +47,7 @@ Reconstructor::Reconstructor(Rig rig, GloveModel glove, ReconstructionOptions op
   throwIfInvalid("reconstruction options", options_.validate());
   throwIfInvalid("glove", glove_.validate());
   segment_scratch_.resize(static_cast<size_t>(rig_.cameraCount()));
+  if (rig_.cameraCount() >= 2) stereo_pair_ = StereoPairGeometry(rig_, 0, 1);
   if (options_.segment_on_two_cores && rig_.cameraCount() == 2) {
     pair_segmenter_ = std::make_unique<PairSegmenter>();
   }
@@ -115,7 +116,7 @@ void Reconstructor::processBlobs(const std::optional<MarkerPrior>& prior, Recons
   }
   // No usable prior, or no full chain among the blobs near it: every pairing, so that a rematch
   // without the prior (the tracker's recovery) sees all of them.
-  findStereoCandidates(rig_, 0, 1, out.points[0], out.points[1], options_.epipolar,
+  findStereoCandidates(stereo_pair_, out.points[0], out.points[1], options_.epipolar,
                        stereo_scratch_, out.candidates);
   out.candidates_near_prior = false;
   out.times.candidates_us = microsecondsSince(start) - near_prior_match_us;
@@ -128,7 +129,7 @@ bool Reconstructor::matchNearPrior(const MarkerPrior& prior, const EpipolarOptio
   const std::optional<double> gate_px = priorGatePx(prior, epipolar);
   out.times.match_us = 0.0;
   if (!gate_px) return false;
-  findStereoCandidatesNearPrior(rig_, 0, 1, out.points[0], out.points[1], prior.positions,
+  findStereoCandidatesNearPrior(stereo_pair_, out.points[0], out.points[1], prior.positions,
                                 *gate_px, epipolar, stereo_scratch_, out.candidates);
   out.candidates_near_prior = true;
   match(prior, matcher, out);

@@ -178,10 +178,16 @@ void toStatus(const TrackerStatus& status, status_t& out) {
   out.missing_packets.resize(cameras);
   out.camera_state.resize(cameras);
   out.last_frame_age_ms.resize(cameras);
+  out.camera_reconnects.resize(cameras);
+  out.sequence_slips.resize(cameras);
+  out.time_jumps.resize(cameras);
   for (size_t i = 0; i < cameras; ++i) {
     const CameraHealth health = i < status.camera_health.size() ? status.camera_health[i] : CameraHealth{};
     out.camera_state[i] = static_cast<std::int8_t>(health.state);
     out.last_frame_age_ms[i] = 1e-6 * static_cast<double>(health.last_frame_age_ns);
+    out.camera_reconnects[i] = health.reconnects;
+    out.sequence_slips[i] = health.sequence_slips;
+    out.time_jumps[i] = health.time_jumps;
     const CameraStats& camera = status.cameras[i];
     out.frames_received[i] = camera.frames;
     out.frames_dropped[i] = camera.dropped;
@@ -192,6 +198,7 @@ void toStatus(const TrackerStatus& status, status_t& out) {
   out.pairs_unpaired = status.pairs_unpaired;
   out.desync = status.desync;
   out.skew_us = status.skew_ns / 1000;
+  out.sets_held_back = status.sets_held_back;
   out.tracking_state = toLcm(status.tracking_state);
   out.processing_p50_us = finiteOrZero(status.processing_p50_us);
   out.processing_p99_us = finiteOrZero(status.processing_p99_us);

@@ -154,7 +154,7 @@ TEST(FingerFilterRobustness, RandomSequencesNeverProduceNanAndKeepTheCovarianceP
 }
 
 TEST(FingerFilterRobustness, StepsDoNotAllocate) {
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(FT_UNDER_ASAN)
   GTEST_SKIP() << "allocation counting replaces malloc, which AddressSanitizer owns; the release "
                   "build runs this test";
 #endif

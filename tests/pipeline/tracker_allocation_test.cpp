@@ -57,14 +57,14 @@ void expectNoAllocationPerStep(bool segment_on_two_cores) {
 }
 
 TEST(TrackerAllocation, NothingPerStepOnceGrownInClutter) {
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(FT_UNDER_ASAN)
   GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
 #endif
   expectNoAllocationPerStep(false);
 }
 
 TEST(TrackerAllocation, NothingPerStepOnceGrownWithTwoCoreSegmentation) {
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(FT_UNDER_ASAN)
   GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
 #endif
   expectNoAllocationPerStep(true);

@@ -15,7 +15,7 @@ namespace fingertrack {
 namespace {
 
 void expectNoAllocationPerFrame(bool threaded) {
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(FT_UNDER_ASAN)
   GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
 #endif
   LcmPublisher publisher({.threaded = threaded});

@@ -16,7 +16,7 @@ namespace fingertrack {
 namespace {
 
 TEST(V4l2Allocation, GrabAllocatesNothingOnceTheImageHasItsSize) {
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(FT_UNDER_ASAN)
   GTEST_SKIP() << "allocation counting replaces malloc, which AddressSanitizer owns; the release "
                   "build runs this test";
 #endif

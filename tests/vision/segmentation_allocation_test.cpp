@@ -25,7 +25,7 @@ std::vector<std::vector<Image>> clutteredPairs(int count) {
 }
 
 TEST(SegmentationAllocation, NothingPerFrameOnceGrown) {
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(FT_UNDER_ASAN)
   GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
 #endif
   std::vector<Image> frames;
@@ -53,7 +53,7 @@ TEST(SegmentationAllocation, NothingPerFrameOnceGrown) {
 }
 
 TEST(SegmentationAllocation, PairSegmenterNothingPerPairOnceGrown) {
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(FT_UNDER_ASAN)
   GTEST_FAIL() << "cannot count allocations under AddressSanitizer";
 #endif
   const std::vector<std::vector<Image>> pairs = clutteredPairs(6);

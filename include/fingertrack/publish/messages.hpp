@@ -69,11 +69,15 @@ bool toGrabEvent(const TrackStep& step, const FrameMetadata& frame, const GloveM
 /// status_t.camera_state.
 enum class CameraState : std::int8_t { kStreaming = 0, kStalled = 1, kLost = 2 };
 
-/// Whether a camera delivers, as the daemon sees it.
+/// Whether and how well a camera delivers, as the daemon and the pairer see it.
 struct CameraHealth {
   CameraState state = CameraState::kStreaming;
   /// Run's clock: the status time minus the camera's last frame (or the run's start).
   TimeNs last_frame_age_ns = 0;
+  /// Cumulative: reopened after it went away; sequence slips and time jumps (PairingStatus).
+  std::int64_t reconnects = 0;
+  std::int64_t sequence_slips = 0;
+  std::int64_t time_jumps = 0;
 };
 
 /// Everything FINGERTRACK_STATUS reports, gathered by the daemon.
@@ -90,6 +94,7 @@ struct TrackerStatus {
   std::int64_t pairs_unpaired = 0;
   bool desync = false;
   TimeNs skew_ns = 0;
+  std::int64_t sets_held_back = 0;
   TrackingState tracking_state = TrackingState::kLost;
   double processing_p50_us = 0.0;
   double processing_p99_us = 0.0;
