@@ -106,7 +106,7 @@ run() {
 # Three scripted moves take 12.7 s of the scene, which starts with the daemon's acquisition.
 chess_moves=3
 if [ "$chess" = none ] || [ "$plan" = none ]; then
-  echo "NOTE: fingertrack-chess is not built; the chess moves are not checked" >&2
+  echo "NOTE: no chess client given; the chess moves are not checked here (e2e_rig_chess_udpm checks them)" >&2
   chess_moves=0
 fi
 run clean 0 15 0.9 0 "$chess_moves"
