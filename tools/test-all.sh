@@ -3,7 +3,12 @@
 # of each stage. This is the README's test command and exactly what CI (.ci/run) runs:
 #   release   the optimised build and every test (unit, end to end, service, bad input, soak, benchmarks' smoke tests)
 #   tsan      the tests of the threaded code under ThreadSanitizer
-#   asan      clang-14 with AddressSanitizer + UndefinedBehaviorSanitizer: the unit and threaded suites
+#   asan      clang-14 with AddressSanitizer + UndefinedBehaviorSanitizer: the unit and threaded suites,
+#             less the tests that count allocations by replacing malloc (ASan owns it) and the
+#             accuracy-goal tests (Tracking.*, Accuracy.*, ChainMatcher.PartialChainsWithAPrior…):
+#             their figures are goals of the GCC release build, and clang's floating point moves
+#             those at the edge of a goal (β 0.516° against 0.5° in a 900-frame clutter20); the
+#             same code paths run under ASan in the Reconstructor, Tracker and ChainMatcher tests
 #   fuzz      each libFuzzer target 30 s on its corpus, in the same clang tree (tools/fuzz-short.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
