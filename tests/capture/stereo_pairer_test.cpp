@@ -62,7 +62,7 @@ struct RigSim {
   bool shared_device_clock = false;
   std::vector<TimeNs> host_bias_ns{0, 0};
   /// Per camera, the frame from which its numbering runs one behind (a silently skipped
-  /// frame: the counter did not advance); -1: never.
+  /// frame: the counter did not advance); -1 (or no entry): never. Missing biases are 0.
   std::vector<std::int64_t> sequence_slip_at{-1, -1};
 
   /// All frames 0..count-1 of all cameras, in arrival order.
@@ -77,10 +77,11 @@ struct RigSim {
         const TimeNs arrival = t + delay(rng);
         const auto i = static_cast<size_t>(c);
         if (missing[i].count(k)) continue;
-        const std::int64_t slip_at = sequence_slip_at[i];
+        const std::int64_t slip_at = i < sequence_slip_at.size() ? sequence_slip_at[i] : -1;
+        const TimeNs bias = i < host_bias_ns.size() ? host_bias_ns[i] : 0;
         const std::int64_t sequence = slip_at >= 0 && k >= slip_at ? k - 1 : k;
         const std::int64_t device_t = shared_device_clock ? 1'000'000'000 + k * period_ns : kNoDeviceTime;
-        out.push_back({c, k, sequence, t + host_bias_ns[i], device_t, arrival});
+        out.push_back({c, k, sequence, t + bias, device_t, arrival});
       }
     }
     // Per camera the arrival order is the exposure order (one stream), across cameras it mixes.
