@@ -28,8 +28,15 @@ void* operator new(std::size_t size) {
   if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
   throw std::bad_alloc();
 }
+// The nothrow forms too (std::stable_sort asks for one), so that every new of the process pairs
+// with this delete (AddressSanitizer checks that).
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
+  if (g_count_new.load(std::memory_order_relaxed)) g_news.fetch_add(1);
+  return std::malloc(size == 0 ? 1 : size);
+}
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
 #pragma GCC diagnostic pop
 
 namespace fingertrack {
