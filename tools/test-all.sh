@@ -4,9 +4,11 @@
 #   release   the optimised build and every test (unit, end to end, service, bad input, soak, benchmarks' smoke tests)
 #   tsan      the tests of the threaded code under ThreadSanitizer
 #   asan      clang-14 with AddressSanitizer + UndefinedBehaviorSanitizer: the unit and threaded suites,
-#             less the tests that count allocations by replacing malloc (ASan owns it) and the
+#             less the tests that count allocations by replacing malloc (ASan owns it), the
+#             reconnect test that bounds resident memory (ASan's quarantine keeps freed memory
+#             resident; LeakSanitizer checks the daemon for leaks instead), and the
 #             statistical goal tests (Tracking.*, Accuracy.*, ChainMatcher.PartialChainsWithAPrior,
-#             FingerFilter's NEES and reported-covariance bands):
+#             FingerFilter's NEES and reported-covariance bands, SelfCalibration from 30 % off):
 #             their figures are goals of the GCC release build, and clang's floating point moves
 #             those at the edge of a goal (β 0.516° against 0.5° in a 900-frame clutter20; NEES
 #             3.68 against the band's 3.50 — unexplained, and worth a look); the
