@@ -8,11 +8,12 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME soak_short
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/soak.py
                  --daemon $<TARGET_FILE:fingertrackd> --types-dir ${FT_LCM_PYTHON_DIR} --seconds 60)
-set_tests_properties(soak_short PROPERTIES LABELS unit RUN_SERIAL TRUE TIMEOUT 300
+# No label: a real-time run of the release daemon, not a unit suite for the sanitizer stages.
+set_tests_properties(soak_short PROPERTIES RUN_SERIAL TRUE TIMEOUT 300
                      ENVIRONMENT "TMPDIR=${FT_TEST_TMPDIR}")
 
 add_test(NAME soak_publish_only
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/publish_only.py
                  --daemon $<TARGET_FILE:fingertrackd>)
-set_tests_properties(soak_publish_only PROPERTIES LABELS unit TIMEOUT 120
+set_tests_properties(soak_publish_only PROPERTIES TIMEOUT 120
                      ENVIRONMENT "TMPDIR=${FT_TEST_TMPDIR}")
