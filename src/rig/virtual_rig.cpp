@@ -1,9 +1,13 @@
 #include "fingertrack/rig/virtual_rig.hpp"
 
+#include <arpa/inet.h>
 #include <arv.h>
+#include <netinet/in.h>
 #include <pthread.h>
 #include <sched.h>
 #include <sys/resource.h>
+#include <sys/socket.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -34,6 +38,12 @@ constexpr std::int64_t kLegacyIdCount = 65535;
 /// host a thread at nice 0 wakes late enough to miss frame instants.
 constexpr int kServingNice = -10;
 constexpr int kServingRealtimePriority = 10;
+/// GigE Vision bootstrap register "Current IP address" of network interface 0.
+constexpr guint32 kCurrentIpAddressRegister = 0x0024;
+constexpr std::uint16_t kGvcpPort = 3956;
+/// How long after a frame instant a camera that has not filled it yet gets woken: its serving
+/// thread fills within tens of µs of the instant when it is awake.
+constexpr std::int64_t kWakeAfterInstantMaxNs = 300'000;
 
 /// Sets the calling thread's nice value (new threads inherit it); returns the previous one.
 int setThreadNice(int value) {
@@ -98,7 +108,9 @@ struct VirtualRig::Impl {
     CameraIndex camera = 0;
     std::atomic<std::int64_t> last_index{-1};
     std::atomic<std::int64_t> frames{0}, missed_instants{0}, render_waits{0}, late_renders{0},
-        size_mismatches{0};
+        size_mismatches{0}, wakeups{0};
+    /// The camera's GVCP address, for the waker's datagrams.
+    sockaddr_in gvcp_address{};
     ArvFakeCamera* fake = nullptr;
     /// served[k]: frame k was filled (the first options.record_served frames).
     std::vector<std::uint8_t> served;
@@ -128,6 +140,12 @@ struct VirtualRig::Impl {
 
   /// Wall time (ns) of served frame 0; 0 until the first fill.
   std::atomic<std::int64_t> epoch_ns{0};
+  // The waker (free run): see wakeLoop.
+  std::mutex wake_mutex;
+  std::condition_variable wake_stop_signal;
+  bool wake_stop = false;
+  int wake_socket = -1;
+  std::thread wake_thread;
   // Software trigger: frames are numbered by trigger, shared by the cameras.
   std::mutex trigger_mutex;
   std::int64_t trigger_index = -1;
@@ -137,6 +155,9 @@ struct VirtualRig::Impl {
   void fill(Feed& feed, ArvBuffer* buffer) noexcept;
   const std::vector<Image>* waitForSet(Feed& feed, std::int64_t index, std::unique_lock<std::mutex>& slot_lock);
   void renderLoop();
+  void wakeLoop();
+  void startWaking();
+  void stopWaking() noexcept;
   std::int64_t renderBase();
   void renderInto(std::int64_t index, std::vector<Image>& images, sim::FrameTruth& truth);
 };
@@ -185,6 +206,64 @@ void VirtualRig::Impl::renderLoop() {
     last_rendered = next;
     rendered.notify_all();
   }
+}
+
+// Aravis 0.8's fake GigE camera sleeps in g_poll until its next frame instant, and computes
+// the timeout as (next_timestamp_us - g_get_real_time ()) in unsigned arithmetic: when the
+// instant passes between its loop test and that subtraction (it spins with timeout 0 through
+// the last millisecond), the timeout wraps and is clamped to 100 ms, and the camera sleeps
+// through ten frame instants unless a GVCP packet arrives. Measured before this: 10-18 % of
+// the instants missed, in gaps of 20 and 110 ms. Any datagram on the GVCP socket ends the
+// poll, and the camera then fills the frame it is late for at once; an empty one is read as
+// 0 bytes and ignored by the camera. So shortly after each instant the waker sends one to every
+// camera that has not filled the instant yet.
+void VirtualRig::Impl::wakeLoop() {
+  const std::int64_t wake_after_ns = std::min(kWakeAfterInstantMaxNs, period_ns / 8);
+  std::int64_t instant = -1;
+  std::unique_lock lock(wake_mutex);
+  while (!wake_stop) {
+    const std::int64_t epoch = epoch_ns.load();
+    if (epoch == 0) {
+      wake_stop_signal.wait_for(lock, std::chrono::nanoseconds(period_ns));
+      continue;
+    }
+    const std::int64_t due = std::max((wallNowNs() - epoch) / period_ns, instant);
+    lock.unlock();
+    for (Feed& feed : feeds) {
+      if (feed.fake == nullptr || instant < 0 || feed.last_index.load() >= instant) continue;
+      ::sendto(wake_socket, nullptr, 0, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&feed.gvcp_address),
+               sizeof feed.gvcp_address);
+      ++feed.wakeups;
+    }
+    // Sleep to the next instant's wake time on the cameras' own clock (CLOCK_REALTIME).
+    instant = due + 1;
+    const std::int64_t wake_ns = epoch + instant * period_ns + wake_after_ns;
+    const timespec at{static_cast<time_t>(wake_ns / 1'000'000'000), static_cast<long>(wake_ns % 1'000'000'000)};
+    clock_nanosleep(CLOCK_REALTIME, TIMER_ABSTIME, &at, nullptr);
+    lock.lock();
+  }
+}
+
+void VirtualRig::Impl::startWaking() {
+  if (options.trigger != RigTrigger::kFreeRun || wake_thread.joinable()) return;
+  wake_socket = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (wake_socket < 0) return;  // the cameras then keep their own timing
+  {
+    std::lock_guard lock(wake_mutex);
+    wake_stop = false;
+  }
+  wake_thread = std::thread([this] { wakeLoop(); });
+}
+
+void VirtualRig::Impl::stopWaking() noexcept {
+  {
+    std::lock_guard lock(wake_mutex);
+    wake_stop = true;
+    wake_stop_signal.notify_all();
+  }
+  if (wake_thread.joinable()) wake_thread.join();
+  if (wake_socket >= 0) ::close(wake_socket);
+  wake_socket = -1;
 }
 
 std::int64_t VirtualRig::Impl::indexFor(CameraIndex camera, std::int64_t now_ns) {
@@ -325,6 +404,11 @@ void VirtualRig::attach(ArvFakeCamera* camera, CameraIndex index) {
   write(ARV_FAKE_CAMERA_REGISTER_EXPOSURE_TIME_US, std::llround(m.spec.exposure_s * 1e6));
   write(kStreamPacketSizeRegister, m.options.packet_size_bytes);
   arv_fake_camera_set_trigger_frequency(camera, kTriggerPollHz);
+  guint32 address = 0;
+  arv_fake_camera_read_register(camera, kCurrentIpAddressRegister, &address);
+  feed.gvcp_address.sin_family = AF_INET;
+  feed.gvcp_address.sin_port = htons(kGvcpPort);
+  feed.gvcp_address.sin_addr.s_addr = htonl(address);
   arv_fake_camera_set_fill_pattern(camera, fillFromRig, &feed);
 }
 
@@ -379,10 +463,15 @@ void VirtualRig::start() {
     attach(arv_gv_fake_camera_get_fake_camera(camera), static_cast<CameraIndex>(c));
     g_object_set(camera, "gvsp-lost-ratio", m.options.packet_loss, nullptr);
   }
+  // At the cameras' priority, as the cameras' own threads: it stands in for their timers.
+  const int nice = setThreadNice(kServingNice);
+  m.startWaking();
+  setThreadNice(nice);
 }
 
 void VirtualRig::stop() noexcept {
   Impl& m = *impl_;
+  m.stopWaking();
   // Joins each camera's thread, so no fill runs after this.
   for (ArvGvFakeCamera* camera : m.cameras) g_object_unref(camera);
   m.cameras.clear();
@@ -425,6 +514,7 @@ VirtualCameraStats VirtualRig::stats(CameraIndex camera) const {
   s.render_waits = feed.render_waits;
   s.late_renders = feed.late_renders;
   s.size_mismatches = feed.size_mismatches;
+  s.wakeups = feed.wakeups;
   guint32 packet_size = 0;
   if (feed.fake != nullptr) arv_fake_camera_read_register(feed.fake, kStreamPacketSizeRegister, &packet_size);
   s.packet_size_bytes = static_cast<int>(packet_size & 0xffff);

@@ -80,8 +80,11 @@ run() {
   forget "$serve_pid"
   grep -E "^camera|^truth" "$dir/serve.out"
 
-  # The frames the daemon tracked, and the tracker on the same frames in process.
-  awk '$1 == "pose" { print $2 - 1 }' "$dir/received.txt" > "$dir/tracked.txt"
+  # The frames the daemon measured (its TRACKING poses), and the tracker on the same frames in
+  # process. Not every pose: while a camera is missing a frame the daemon publishes predicted
+  # poses (docs/fingertrackd.md), and the reference tracking those frames from images the
+  # daemon never had would hold it to a filter that saw more.
+  awk '$1 == "pose" && $3 == 1 { print $2 - 1 }' "$dir/received.txt" > "$dir/tracked.txt"
   [ -s "$dir/tracked.txt" ] || fail "$name: the daemon published no pose"
   "$reference" "$scenario" "$width" "$height" "$fps" "$dir/calibration.yaml" "$dir/glove.yaml" \
     "$dir/tracked.txt" > "$dir/reference.out" || fail "$name: e2e_rig_reference"
@@ -106,7 +109,7 @@ run() {
 # Three scripted moves take 12.7 s of the scene, which starts with the daemon's acquisition.
 chess_moves=3
 if [ "$chess" = none ] || [ "$plan" = none ]; then
-  echo "NOTE: no chess client given; the chess moves are not checked here (e2e_rig_chess_udpm checks them)" >&2
+  echo "NOTE: no chess client given; the chess moves are not checked (this build has no fingertrack-chess)" >&2
   chess_moves=0
 fi
 run clean 0 15 0.9 0 "$chess_moves"

@@ -132,10 +132,10 @@ void runServe(ServeOptions o) {
   rig.writeTruth(truth_file);
   for (CameraIndex c = 0; c < 2; ++c) {
     const VirtualCameraStats& s = stats[static_cast<std::size_t>(c)];
-    std::printf("camera %d %s: %lld frames, %lld frame instants missed, %lld waited for rendering, "
-                "%lld rendered late, %lld at a wrong size, packet size %d\n",
+    std::printf("camera %d %s: %lld frames, %lld frame instants missed, %lld woken late, %lld waited for "
+                "rendering, %lld rendered late, %lld at a wrong size, packet size %d\n",
                 c, r.serials[static_cast<std::size_t>(c)].c_str(), static_cast<long long>(s.frames),
-                static_cast<long long>(s.missed_instants),
+                static_cast<long long>(s.missed_instants), static_cast<long long>(s.wakeups),
                 static_cast<long long>(s.render_waits), static_cast<long long>(s.late_renders),
                 static_cast<long long>(s.size_mismatches), s.packet_size_bytes);
   }

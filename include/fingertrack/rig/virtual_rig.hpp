@@ -77,6 +77,9 @@ struct VirtualCameraStats {
   std::int64_t late_renders = 0;
   /// Frames the client asked for at a size other than the rig's: sent black.
   std::int64_t size_mismatches = 0;
+  /// Free run: frame instants the camera's thread slept through and the rig woke it for (an
+  /// Aravis fake camera timing fault, see VirtualRig::Impl::wakeLoop); each still served.
+  std::int64_t wakeups = 0;
   /// The camera's GevSCPSPacketSize now (the client may change it).
   int packet_size_bytes = 0;
 };
