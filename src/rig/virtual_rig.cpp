@@ -542,6 +542,25 @@ void VirtualRig::writeTruth(const std::string& path) const {
   if (!out) throw InputError(path, "", "", "cannot be written");
 }
 
+VirtualRigDaemonSettings VirtualRig::daemonSettings() const {
+  VirtualRigDaemonSettings s;
+  s.packet_size_bytes = impl_->options.packet_size_bytes;
+  s.software_trigger = impl_->options.trigger == RigTrigger::kSoftware;
+  if (s.software_trigger) s.software_trigger_hz = 1e9 / static_cast<double>(impl_->period_ns);
+  s.pair_tolerance_ms = 0.25e-6 * static_cast<double>(impl_->period_ns);
+  return s;
+}
+
+void VirtualRig::writeDaemonConfig(const std::string& path) const {
+  const VirtualRigDaemonSettings s = daemonSettings();
+  std::ofstream out(path);
+  out << "%YAML:1.0\n---\nsource:\n  aravis:\n    packet_size_bytes: " << s.packet_size_bytes
+      << "\n    buffer_count: " << s.buffer_count << "\n";
+  if (s.software_trigger) out << "    trigger: \"software\"\n    software_trigger_hz: " << s.software_trigger_hz << "\n";
+  out << "pipeline:\n  pair_tolerance_ms: " << s.pair_tolerance_ms << "\n  pair_clock: " << s.pair_clock << "\n";
+  if (!out) throw InputError(path, "", "", "cannot be written");
+}
+
 void VirtualRig::writeCalibration(const std::string& calibration_path,
                                   const std::string& glove_path) const {
   saveStereoCalibration(calibration_path, rig());

@@ -123,16 +123,17 @@ RigBenchResult runRigBench(const RigBenchOptions& options) {
 
   DaemonConfig config;
   config.source = "aravis:" + rig_options.serials[0] + "," + rig_options.serials[1];
-  config.aravis.packet_size_bytes = rig_options.packet_size_bytes;
-  config.aravis.buffer_count = 32;
   config.calibration_file = (dir / "calibration.yaml").string();
   config.glove_file = (dir / "glove.yaml").string();
   // What fingertrack-sim serve writes into its fingertrackd.yaml.
-  config.pair_tolerance_ms = 0.25e-6 * static_cast<double>(rig.periodNs());
-  config.pair_clock = "device";
-  if (rig_options.trigger == RigTrigger::kSoftware) {
+  const VirtualRigDaemonSettings settings = rig.daemonSettings();
+  config.aravis.packet_size_bytes = settings.packet_size_bytes;
+  config.aravis.buffer_count = settings.buffer_count;
+  config.pair_tolerance_ms = settings.pair_tolerance_ms;
+  config.pair_clock = settings.pair_clock;
+  if (settings.software_trigger) {
     config.aravis_trigger = "software";
-    config.aravis_software_trigger_hz = 1e9 / static_cast<double>(rig.periodNs());
+    config.aravis_software_trigger_hz = settings.software_trigger_hz;
   }
   config.record_file = (dir / "record.lcmlog").string();
   config.run_seconds = options.seconds;

@@ -38,23 +38,6 @@ void adviseReceiveBuffer(const VirtualRigOptions& rig) {
                 rmem_max, 2 * frame_bytes);
 }
 
-/// What fingertrackd needs beyond the calibration: the jumbo packet size (GevSCPSPacketSize is
-/// the client's to set, as on a real rig), the trigger, and a pairing tolerance of a quarter
-/// period (each camera's clock mapping settles on its own).
-void writeDaemonConfig(const std::string& path, const VirtualRig& rig) {
-  const VirtualRigOptions& o = rig.options();
-  std::ofstream out(path);
-  out << "%YAML:1.0\n---\nsource:\n  aravis:\n    packet_size_bytes: " << o.packet_size_bytes
-      << "\n    buffer_count: 32\n";
-  if (o.trigger == RigTrigger::kSoftware)
-    out << "    trigger: \"software\"\n    software_trigger_hz: " << 1e9 / static_cast<double>(rig.periodNs())
-        << "\n";
-  // The served cameras share one clock, as PTP-synchronised cameras do.
-  out << "pipeline:\n  pair_tolerance_ms: " << 0.25e-6 * static_cast<double>(rig.periodNs())
-      << "\n  pair_clock: device\n";
-  if (!out) throw InputError(path, "", "", "cannot be written");
-}
-
 std::string joined(const std::vector<std::string>& parts) {
   std::string text;
   for (const std::string& p : parts) text += (text.empty() ? "" : ",") + p;
@@ -102,7 +85,7 @@ void runServe(ServeOptions o) {
 
   VirtualRig rig(o.rig);
   rig.writeCalibration((out / "calibration.yaml").string(), (out / "glove.yaml").string());
-  writeDaemonConfig((out / "fingertrackd.yaml").string(), rig);
+  rig.writeDaemonConfig((out / "fingertrackd.yaml").string());
   std::signal(SIGINT, onStopSignal);
   std::signal(SIGTERM, onStopSignal);
   rig.start();

@@ -84,6 +84,21 @@ struct VirtualCameraStats {
   int packet_size_bytes = 0;
 };
 
+/// What fingertrackd needs beyond the calibration to run on the virtual rig as on a real one
+/// (fingertrack-sim serve writes it as fingertrackd.yaml; the rig bench sets it directly).
+struct VirtualRigDaemonSettings {
+  /// GevSCPSPacketSize: jumbo, the client's to set, as on a real rig.
+  int packet_size_bytes = 0;
+  int buffer_count = 32;
+  bool software_trigger = false;
+  double software_trigger_hz = 0.0;
+  /// A quarter of the frame period.
+  double pair_tolerance_ms = 0.0;
+  /// The served cameras share one clock, as PTP-synchronised cameras do: the daemon pairs by it
+  /// (pipeline.pair_clock).
+  std::string pair_clock = "device";
+};
+
 class VirtualRig {
  public:
   /// Throws InputError for invalid options or an unknown scenario.
@@ -125,6 +140,9 @@ class VirtualRig {
   /// truth.csv of served frames [0, lastIndexServed()] in fingertrack-sim render's format
   /// (index = served frame, t_ns = its device timestamp). InputError if it cannot be written.
   void writeTruth(const std::string& path) const;
+  VirtualRigDaemonSettings daemonSettings() const;
+  /// fingertrackd.yaml holding daemonSettings(). InputError if it cannot be written.
+  void writeDaemonConfig(const std::string& path) const;
   /// calibration.yaml and glove.yaml the daemon tracks with.
   void writeCalibration(const std::string& calibration_path, const std::string& glove_path) const;
 
