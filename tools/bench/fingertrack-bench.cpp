@@ -233,6 +233,8 @@ int main(int argc, char** argv) {
       "rig", "the virtual GigE Vision rig served in process to the daemon on aravis:… (issue 6)");
   bench::RigBenchOptions rig_options;
   rig->add_option("--json", out.json, "write the results as JSON to this file");
+  rig->add_option("--markdown", out.markdown,
+                  "write the Virtual GigE Vision rig section of docs/benchmarks.md-style Markdown");
   rig->add_option("--scenario", rig_options.rig.scenario, "scenario served")->capture_default_str();
   rig->add_option("--width", rig_options.rig.width_px, "image width, px")->capture_default_str();
   rig->add_option("--height", rig_options.rig.height_px, "image height, px")->capture_default_str();
