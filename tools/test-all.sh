@@ -9,9 +9,12 @@
 #             resident; LeakSanitizer checks the daemon for leaks instead), and the
 #             statistical goal tests (Tracking.*, Accuracy.*, ChainMatcher.PartialChainsWithAPrior,
 #             FingerFilter's NEES and reported-covariance bands, SelfCalibration from 30 % off):
-#             their figures are goals of the GCC release build, and clang's floating point moves
-#             those at the edge of a goal (β 0.516° against 0.5° in a 900-frame clutter20; NEES
-#             3.68 against the band's 3.50 — unexplained, and worth a look); the
+#             their figures are goals of the GCC release build, and under clang they come out of
+#             other noise: several simulations draw a vector's components as the arguments of one
+#             call (Vec3(noise(rng), noise(rng), noise(rng))), whose order of evaluation C++
+#             leaves open (GCC right to left, clang left to right), so the same seed gives another
+#             realisation, and figures at the edge of a goal cross it (β 0.516° against 0.5° in a
+#             900-frame clutter20; NEES 3.69 against the band's 3.50); the
 #             same code paths run under ASan in the Reconstructor, Tracker and ChainMatcher tests
 #   fuzz      each libFuzzer target 30 s on its corpus, in the same clang tree (tools/fuzz-short.sh)
 set -euo pipefail
