@@ -40,6 +40,12 @@ source:
     buffer_count: 16
     # GevSCPSPacketSize (jumbo frames: 8000 and more)
     # (unset) packet_size_bytes
+    # a GigE camera silent this long is asked (a GVCP register read) whether it is still there, ms; 0 = Aravis's heartbeat alone (about 6 s)
+    probe_after_ms: 1000
+    # how long each ask waits for the camera's answer, ms
+    probe_timeout_ms: 200
+    # asks unanswered before a silent camera is lost
+    probe_attempts: 3
   v4l2:
     # frame width to request; 0 = the driver's
     width_px: 0

@@ -13,6 +13,7 @@
 #include <utility>
 
 #include "fingertrack/aravis/frame_decoding.hpp"
+#include "fingertrack/aravis/gvcp_probe.hpp"
 #include "fingertrack/core/input_error.hpp"
 
 namespace fingertrack {
@@ -65,6 +66,15 @@ int monoBits(ArvPixelFormat format) {
 bool isIpv4Address(const std::string& text) {
   in_addr address{};
   return inet_pton(AF_INET, text.c_str(), &address) == 1;
+}
+
+/// An IPv4 socket address in host byte order, 0 for anything else.
+std::uint32_t ipv4Of(GSocketAddress* address) {
+  if (!G_IS_INET_SOCKET_ADDRESS(address)) return 0;
+  GInetAddress* inet = g_inet_socket_address_get_address(G_INET_SOCKET_ADDRESS(address));
+  if (g_inet_address_get_family(inet) != G_SOCKET_FAMILY_IPV4) return 0;
+  const guint8* bytes = g_inet_address_to_bytes(inet);
+  return (std::uint32_t{bytes[0]} << 24) | (std::uint32_t{bytes[1]} << 16) | (std::uint32_t{bytes[2]} << 8) | bytes[3];
 }
 
 std::string describeDevices(const std::vector<AravisDeviceInfo>& devices) {
@@ -132,6 +142,10 @@ Violations AravisOptions::validate() const {
   if (trigger) checks.inRange("trigger.line", trigger->line, 0, 99);
   checks.inRange("buffer_count", buffer_count, 2, 1024);
   if (packet_size_bytes) checks.inRange("packet_size_bytes", *packet_size_bytes, 576, 16384);
+  checks.require(probe_after_ms == 0.0 || (probe_after_ms >= 10.0 && probe_after_ms <= 60000.0),
+                 "probe_after_ms", formatValue(probe_after_ms), "must be 0 (off) or in [10, 60000]");
+  checks.inRange("probe_timeout_ms", probe_timeout_ms, 1.0, 5000.0);
+  checks.inRange("probe_attempts", probe_attempts, 1, 100);
   for (const Violation& v : clock.validate()) checks.require(false, "clock." + v.key, v.value, v.rule);
   return checks.take();
 }
@@ -186,6 +200,10 @@ class AravisCameraStream final : public CameraStream {
   void setTrigger(const AravisTrigger& trigger);
   void readSettings(const AravisDeviceInfo& device, const AravisOptions& options);
   void createStream(int buffer_count);
+  void openProbe();
+  /// kDeviceLost once the stream has been silent for probe_after_ms and the camera does not
+  /// answer the probe, or answers that nobody controls it.
+  bool silentCameraIsGone() noexcept;
   void updatePacketStats() noexcept;
   TimeNs midExposureHostNs(std::int64_t device_t_ns, TimeNs received_ns) noexcept;
   static void onControlLost(ArvDevice* device, gpointer self);
@@ -202,6 +220,11 @@ class AravisCameraStream final : public CameraStream {
   ArvCamera* camera_ = nullptr;
   ArvStream* stream_ = nullptr;
   gulong control_lost_handler_ = 0;
+  GvcpProbe probe_;
+  TimeNs probe_after_ns_ = 0;
+  TimeNs probe_timeout_ns_ = 0;
+  // The last frame, packet or probe answer: when the camera last showed it was there.
+  TimeNs heard_from_ns_ = 0;
   std::atomic<bool> running_{false};
   std::atomic<bool> lost_{false};
   // reconnect() holds it while it replaces camera_ and stream_; shutDown() waits for it.
@@ -401,6 +424,7 @@ void AravisCameraStream::open(const AravisDeviceInfo& device, const AravisOption
     exposure_ns_ = static_cast<TimeNs>(std::llround(settings_.exposure_us * 1000.0));
     clock_options_ = options.clock;
     createStream(options.buffer_count);
+    openProbe();
   } catch (...) {
     close();
     throw;
@@ -409,6 +433,23 @@ void AravisCameraStream::open(const AravisDeviceInfo& device, const AravisOption
       arv_camera_get_device(camera_), "control-lost",
       reinterpret_cast<GCallback>(&AravisCameraStream::onControlLost), this, nullptr,
       GConnectFlags{});
+}
+
+void AravisCameraStream::openProbe() {
+  probe_after_ns_ = static_cast<TimeNs>(options_.probe_after_ms * 1e6);
+  probe_timeout_ns_ = static_cast<TimeNs>(options_.probe_timeout_ms * 1e6);
+  if (probe_after_ns_ == 0 || !arv_camera_is_gv_device(camera_)) return;
+  ArvGvDevice* device = ARV_GV_DEVICE(arv_camera_get_device(camera_));
+  const std::uint32_t camera_ip = ipv4Of(arv_gv_device_get_device_address(device));
+  // Without a socket the camera is still watched by Aravis's heartbeat, only later.
+  if (camera_ip != 0) probe_.open(ipv4Of(arv_gv_device_get_interface_address(device)), camera_ip);
+}
+
+bool AravisCameraStream::silentCameraIsGone() noexcept {
+  if (!probe_.isOpen() || monotonicNowNs() - heard_from_ns_ < probe_after_ns_) return false;
+  if (probe_.askControl(probe_timeout_ns_, options_.probe_attempts) != GvcpProbe::Answer::kControlled) return true;
+  heard_from_ns_ = monotonicNowNs();
+  return false;
 }
 
 void AravisCameraStream::onControlLost(ArvDevice*, gpointer self) {
@@ -428,6 +469,7 @@ void AravisCameraStream::startAcquisition(bool resumed) {
     shut_down_ = false;
   }
   lost_ = false;
+  heard_from_ns_ = monotonicNowNs();
   ArvError error;
   arv_camera_start_acquisition(camera_, error.out());
   if (error)
@@ -472,6 +514,7 @@ void AravisCameraStream::close() noexcept {
     ArvError error;
     arv_camera_stop_acquisition(camera_, error.out());
   }
+  probe_.close();
   if (stream_ != nullptr) {
     updatePacketStats();
     g_object_unref(stream_);  // frees the buffers of both queues
@@ -509,16 +552,21 @@ GrabStatus AravisCameraStream::grab(CameraFrame& frame, TimeNs timeout_ns) noexc
   if (stream_ == nullptr || !running_) return GrabStatus::kDeviceLost;
   const TimeNs deadline_ns = monotonicNowNs() + timeout_ns;
   while (true) {
+    if (silentCameraIsGone()) lost_ = true;
     if (lost_) return GrabStatus::kDeviceLost;
-    const TimeNs remaining_ns = deadline_ns - monotonicNowNs();
-    if (remaining_ns <= 0) return GrabStatus::kTimeout;
+    const TimeNs now_ns = monotonicNowNs();
+    if (now_ns >= deadline_ns) return GrabStatus::kTimeout;
+    // Wakes up when the probe is due, if that comes before the caller's deadline.
+    const TimeNs wait_ns = probe_.isOpen() ? std::min(deadline_ns, heard_from_ns_ + probe_after_ns_) - now_ns
+                                           : deadline_ns - now_ns;
     ArvBuffer* buffer = arv_stream_timeout_pop_buffer(
-        stream_, static_cast<guint64>(std::max<TimeNs>(remaining_ns / 1000, 1)));
+        stream_, static_cast<guint64>(std::max<TimeNs>(wait_ns / 1000, 1)));
     if (buffer == nullptr) {
       updatePacketStats();
-      return lost_ ? GrabStatus::kDeviceLost : GrabStatus::kTimeout;
+      continue;
     }
     const TimeNs arrival_t_ns = monotonicNowNs();
+    heard_from_ns_ = arrival_t_ns;
     const BlockIdTracker::Step step = ids_.next(arv_buffer_get_frame_id(buffer));
     dropped_ += step.dropped_before;
 

@@ -114,6 +114,9 @@ struct Daemon::Impl {
   /// period; written by the capture threads (live), read by the tracking thread.
   std::array<std::atomic<TimeNs>, kMaxCameras> last_frame_ns{};
   std::array<std::atomic<TimeNs>, kMaxCameras> frame_period_ns{};
+  /// Per camera, its intervals in a row longer than twice the period estimate; only its own
+  /// capture thread touches its entry.
+  std::array<int, kMaxCameras> long_intervals{};
   std::atomic<std::int64_t> camera0_sequence{0};
   /// Offline the run's clock is the source's: the newest frame time seen, from the first one.
   TimeNs source_now_ns = 0;
@@ -306,11 +309,18 @@ struct Daemon::Impl {
     if (previous != 0 && frame.t_ns > previous) {
       const TimeNs interval = (frame.t_ns - previous) / (1 + std::max<std::int64_t>(0, frame.dropped_before));
       const TimeNs period = frame_period_ns[c].load();
-      // A stall's silence is not the frame rate: much longer intervals leave the estimate alone.
-      if (period == 0)
+      // A stall's silence is not the frame rate: a much longer interval leaves the estimate
+      // alone. Three in a row are the rate, though: the first interval of a stream may be a
+      // fraction of a period (a camera's clock mapping still settling), and a 10 Hz camera
+      // estimated at 5 ms would otherwise be called stalled between every two frames.
+      const bool longer = period != 0 && interval > 2 * period;
+      long_intervals[c] = longer ? long_intervals[c] + 1 : 0;
+      if (period == 0 || long_intervals[c] >= 3) {
         frame_period_ns[c] = interval;
-      else if (interval <= 2 * period)
+        long_intervals[c] = 0;
+      } else if (!longer) {
         frame_period_ns[c] = period + (interval - period) / 8;
+      }
     }
     last_frame_ns[c] = frame.t_ns;
     if (camera == 0) camera0_sequence = frame.sequence;

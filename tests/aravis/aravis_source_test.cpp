@@ -18,12 +18,14 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "fingertrack/aravis/aravis_source.hpp"
+#include "fingertrack/aravis/gvcp_probe.hpp"
 #include "fingertrack/core/input_error.hpp"
 
 namespace fingertrack {
@@ -524,19 +526,52 @@ TEST_F(FakeCameraTest, StopEndsAGrabWaitingInAnotherThread) {
   EXPECT_EQ(status, GrabStatus::kDeviceLost);
 }
 
+/// Kills camera 1 and grabs from it until kDeviceLost (at most 30 s); camera 0 goes on.
+void expectVanishedCameraLost(AravisSource& source, const std::function<void()>& kill_camera_1) {
+  CameraFrame frame;
+  ASSERT_EQ(source.camera(1).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
+  kill_camera_1();
+  const auto killed = std::chrono::steady_clock::now();
+  GrabStatus status = GrabStatus::kFrame;
+  for (int attempt = 0; attempt < 60 && status != GrabStatus::kDeviceLost; ++attempt)
+    status = source.camera(1).grab(frame, 500'000'000);
+  EXPECT_EQ(status, GrabStatus::kDeviceLost);
+  std::printf("lost %.2f s after the kill\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - killed).count());
+  EXPECT_EQ(source.camera(0).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame) << "the other camera goes on";
+}
+
+// The probe: a silent stream, then an unanswered GVCP read.
 TEST_F(FakeCameraTest, AVanishedCameraEndsItsStream) {
   auto source = openAravisSource(serials(), {});
   source->start();
+  expectVanishedCameraLost(*source, [] { killFake(1); });
+}
+
+// Without the probe, Aravis's heartbeat thread notices (about 6 s) and emits control-lost.
+TEST_F(FakeCameraTest, AVanishedCameraEndsItsStreamThroughAravissHeartbeatWithTheProbeOff) {
+  AravisOptions options;
+  options.probe_after_ms = 0.0;
+  auto source = openAravisSource(serials(), options);
+  source->start();
+  expectVanishedCameraLost(*source, [] { killFake(1); });
+}
+
+// GigE Vision lets a second client read registers: the probe sees who controls the camera.
+TEST_F(FakeCameraTest, TheProbeTellsAControlledCameraFromAFreeOneAndAVanishedOne) {
+  GvcpProbe probe;
+  ASSERT_TRUE(probe.open(0, 0x7f000002));  // 127.0.0.2, camera 1
+  constexpr TimeNs kTimeoutNs = 200'000'000;
+  EXPECT_EQ(probe.askControl(kTimeoutNs, 5), GvcpProbe::Answer::kNotControlled) << "nobody opened it yet";
+  auto source = openAravisSource(serials(), {});
+  source->start();
+  EXPECT_EQ(probe.askControl(kTimeoutNs, 5), GvcpProbe::Answer::kControlled);
   CameraFrame frame;
-  ASSERT_EQ(source->camera(1).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame);
+  EXPECT_EQ(source->camera(1).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame) << "the probe disturbs nothing";
+  source->stop();
+  EXPECT_EQ(probe.askControl(kTimeoutNs, 5), GvcpProbe::Answer::kNotControlled) << "stop() releases control";
   killFake(1);
-  GrabStatus status = GrabStatus::kFrame;
-  // Aravis notices through the missing heartbeat acknowledgements (a few seconds).
-  for (int attempt = 0; attempt < 60 && status != GrabStatus::kDeviceLost; ++attempt)
-    status = source->camera(1).grab(frame, 500'000'000);
-  EXPECT_EQ(status, GrabStatus::kDeviceLost);
-  EXPECT_EQ(source->camera(0).grab(frame, kGrabTimeoutNs), GrabStatus::kFrame)
-      << "the other camera goes on";
+  EXPECT_EQ(probe.askControl(kTimeoutNs, 2), GvcpProbe::Answer::kNoAnswer);
 }
 
 // Issue 8: the camera comes back on its address. reconnect() refuses while nothing answers,

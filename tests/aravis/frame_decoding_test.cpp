@@ -2,10 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
 #include "fingertrack/aravis/aravis_source.hpp"
+#include "fingertrack/aravis/gvcp_probe.hpp"
 
 namespace fingertrack {
 namespace {
@@ -138,11 +140,42 @@ TEST(AravisOptions, DefaultsAreValidAndEveryBadValueIsNamed) {
   bad.trigger = AravisTrigger{AravisTrigger::Mode::kSoftware, 0};
   bad.buffer_count = 1;
   bad.packet_size_bytes = 100;
+  bad.probe_after_ms = 5.0;
+  bad.probe_timeout_ms = 0.0;
+  bad.probe_attempts = 0;
   std::vector<std::string> keys;
   for (const Violation& v : bad.validate()) keys.push_back(v.key);
   EXPECT_EQ(keys, (std::vector<std::string>{"width_px", "pixel_format", "exposure_us",
                                             "frame_rate_hz", "buffer_count",
-                                            "packet_size_bytes"}));
+                                            "packet_size_bytes", "probe_after_ms",
+                                            "probe_timeout_ms", "probe_attempts"}));
+  AravisOptions off;
+  off.probe_after_ms = 0.0;
+  EXPECT_TRUE(off.validate().empty()) << "0 turns the probe off";
+}
+
+// The bytes of GigE Vision 2.0's READREG_CMD (section 15.4) and its acknowledgement.
+TEST(GvcpProbe, ReadRegisterCommandIsTheSpecsLayout) {
+  const auto packet = encodeGvcpReadRegister(0x1234, kGvcpControlPrivilegeRegister);
+  EXPECT_EQ(packet, (std::array<std::uint8_t, 12>{0x42, 0x01, 0x00, 0x80, 0x00, 0x04, 0x12, 0x34,
+                                                  0x00, 0x00, 0x0a, 0x00}));
+}
+
+TEST(GvcpProbe, AcknowledgementsAreMatchedToTheirRequest) {
+  const std::uint8_t ok[] = {0x00, 0x00, 0x00, 0x81, 0x00, 0x04, 0x12, 0x34, 0x00, 0x00, 0x00, 0x02};
+  GvcpReadAck ack = decodeGvcpReadRegisterAck(ok, sizeof ok, 0x1234);
+  EXPECT_TRUE(ack.answered);
+  ASSERT_TRUE(ack.value.has_value());
+  EXPECT_EQ(*ack.value, 2u);
+  EXPECT_FALSE(decodeGvcpReadRegisterAck(ok, sizeof ok, 0x1235).answered) << "another request's answer";
+  EXPECT_FALSE(decodeGvcpReadRegisterAck(ok, 7, 0x1234).answered) << "shorter than a header";
+  // An error status (here GEV_STATUS_ACCESS_DENIED) is an answer without a value: the camera is there.
+  const std::uint8_t denied[] = {0x80, 0x06, 0x00, 0x81, 0x00, 0x00, 0x12, 0x34};
+  ack = decodeGvcpReadRegisterAck(denied, sizeof denied, 0x1234);
+  EXPECT_TRUE(ack.answered);
+  EXPECT_FALSE(ack.value.has_value());
+  const std::uint8_t write_ack[] = {0x00, 0x00, 0x00, 0x83, 0x00, 0x04, 0x12, 0x34, 0x00, 0x00, 0x00, 0x01};
+  EXPECT_FALSE(decodeGvcpReadRegisterAck(write_ack, sizeof write_ack, 0x1234).answered);
 }
 
 }  // namespace

@@ -348,12 +348,13 @@ class AravisDaemon : public ::testing::Test {
     config_ = writeFreeRunConfig("");
   }
 
-  /// The free-running cameras' config, with `pipeline` lines added (indented by two).
-  fs::path writeFreeRunConfig(const std::string& pipeline) const {
+  /// The free-running cameras' config, with `pipeline` lines added (indented by two) and
+  /// `aravis` lines (indented by four).
+  fs::path writeFreeRunConfig(const std::string& pipeline, const std::string& aravis = "") const {
     return writeConfig(dir_, "source:\n  aravis:\n    width_px: " + std::to_string(kFakeWidthPx) +
                                  "\n    height_px: " + std::to_string(kFakeHeightPx) +
-                                 "\n    frame_rate_hz: " + std::to_string(kFakeRateHz) +
-                                 "\nlcm:\n  status_rate_hz: 5\npipeline:\n  pair_tolerance_ms: " +
+                                 "\n    frame_rate_hz: " + std::to_string(kFakeRateHz) + "\n" + aravis +
+                                 "lcm:\n  status_rate_hz: 5\npipeline:\n  pair_tolerance_ms: " +
                                  std::to_string(250.0 / kFakeRateHz) + "\n" + pipeline);
   }
 
@@ -614,6 +615,24 @@ constexpr int kFootprintBaseline = 2;
 /// far below what one leaked set of buffers (4 × 19 kB) per cycle would add over 18 cycles.
 constexpr long kRssSlackKib = 256;
 
+/// Every reconnect from kFootprintBaseline on holds as many descriptors as that one and at most
+/// `rss_slack_kib` more resident memory. Prints reconnect 1, the baseline and the last.
+void expectNoLeakAcrossReconnects(const char* what, const std::vector<ProcessFootprint>& at_reconnect,
+                                  long rss_slack_kib) {
+  ASSERT_GE(at_reconnect.size(), static_cast<std::size_t>(kFootprintBaseline));
+  const ProcessFootprint& base = at_reconnect[kFootprintBaseline - 1];
+  std::printf("%s: at reconnect 1/%d/%zu: %d/%d/%d fds, %ld/%ld/%ld KiB RSS\n", what, kFootprintBaseline,
+              at_reconnect.size(), at_reconnect.front().fds, base.fds, at_reconnect.back().fds,
+              at_reconnect.front().rss_kib, base.rss_kib, at_reconnect.back().rss_kib);
+  for (std::size_t k = kFootprintBaseline; k <= at_reconnect.size(); ++k) {
+    SCOPED_TRACE("reconnect " + std::to_string(k));
+    const ProcessFootprint& now = at_reconnect[k - 1];
+    EXPECT_GT(now.fds, 0);
+    EXPECT_EQ(now.fds, base.fds) << "descriptors leak across reconnects";
+    EXPECT_LE(now.rss_kib, base.rss_kib + rss_slack_kib) << "memory grows across reconnects";
+  }
+}
+
 TEST_F(V4l2Daemon, ReconnectsADeviceThatComesBack20TimesWithoutLeaks) {
   auto env = environment(FTMODEL_PRELOAD);
   // A free-running device that comes back exposes at a phase of its own, mostly beyond the
@@ -641,17 +660,8 @@ TEST_F(V4l2Daemon, ReconnectsADeviceThatComesBack20TimesWithoutLeaks) {
   EXPECT_EQ(log.find(reconnectLine(kReplugCycles + 1)), std::string::npos) << log;
   EXPECT_EQ(log.find("camera 1 (v4l2:/dev/video-ftmodel1): device lost"), std::string::npos) << log;
 
-  const ProcessFootprint& base = at_reconnect[kFootprintBaseline - 1];
-  std::printf("v4l2 reconnect: %.2f s per cycle; at reconnect 1/%d/%d: %d/%d/%d fds, %ld/%ld/%ld KiB RSS\n",
-              cycle_s, kFootprintBaseline, kReplugCycles, at_reconnect.front().fds, base.fds,
-              at_reconnect.back().fds, at_reconnect.front().rss_kib, base.rss_kib, at_reconnect.back().rss_kib);
-  for (int k = kFootprintBaseline; k <= kReplugCycles; ++k) {
-    SCOPED_TRACE("reconnect " + std::to_string(k));
-    const ProcessFootprint& now = at_reconnect[static_cast<std::size_t>(k - 1)];
-    EXPECT_GT(now.fds, 0);
-    EXPECT_EQ(now.fds, base.fds) << "descriptors leak across reconnects";
-    EXPECT_LE(now.rss_kib, base.rss_kib + kRssSlackKib) << "memory grows across reconnects";
-  }
+  std::printf("v4l2 reconnect: %.2f s per cycle\n", cycle_s);
+  expectNoLeakAcrossReconnects("v4l2 reconnect", at_reconnect, kRssSlackKib);
 
   const Output out = readOutput(dir_ / "out.lcmlog");
   expectReconnectedRun(out, 0, kReplugCycles, kModelRateHz, 0.1);
@@ -672,9 +682,23 @@ TEST_F(V4l2Daemon, ReconnectsADeviceThatComesBack20TimesWithoutLeaks) {
 }
 
 // Issue 8, "Faults", GigE Vision: the fake camera 1 is killed and started again on its address
-// with its serial, kAravisCycles times; the daemon notices the loss (heartbeat), reopens the
-// camera when it answers again (backoff up to 2 s), and camera 0 streams throughout.
-constexpr int kAravisCycles = 5;
+// with its serial, 20 times; camera 0 streams throughout. The daemon notices each loss by the
+// probe (docs/aravis.md, "Loss"): camera 1's stream silent for probe_after_ms, then a GVCP
+// register read unanswered probe_attempts × probe_timeout_ms; it reopens the camera once it
+// answers again (backoff from 100 ms), and holds no more descriptors or memory after the 20th
+// reconnect than after the 2nd. Test settings, tighter than the defaults (1000 ms, 3 × 200 ms)
+// so that 20 cycles fit in CI: 400 ms of silence is 4 periods of the 10 Hz fake camera, and
+// loopback answers a live camera's read in well under a millisecond.
+constexpr int kAravisCycles = 20;
+constexpr const char* kAravisProbeSettings =
+    "    probe_after_ms: 400\n    probe_timeout_ms: 100\n    probe_attempts: 3\n";
+/// Resident memory allowed to grow from the 2nd reconnect to the 20th, as for V4L2. Measured
+/// (docs/reliability.md): +376 KiB from the 1st reconnect to the 2nd, then 0-76 KiB in all:
+/// glibc's malloc arenas for the threads each open starts (Aravis's stream and heartbeat
+/// threads; flat from the 1st with MALLOC_ARENA_MAX=1) and GLib's slice allocator, which keeps
+/// freed GObject chunks for reuse. One leaked stream (16 buffers of 77 kB) per cycle would add
+/// 1.2 MiB, one leaked camera its GenICam document.
+constexpr long kAravisRssSlackKib = 256;
 
 int countText(const fs::path& file, const std::string& text) {
   const std::string content = readText(file);
@@ -683,43 +707,47 @@ int countText(const fs::path& file, const std::string& text) {
   return count;
 }
 
-TEST_F(AravisDaemon, ReconnectsACameraKilledAndRestartedOnItsAddress) {
+TEST_F(AravisDaemon, ReconnectsACameraKilledAndRestartedOnItsAddress20TimesWithoutLeaks) {
+  config_ = writeFreeRunConfig("", kAravisProbeSettings);
   Child daemon(command(0.0), dir_ / "daemon.log");
   ASSERT_TRUE(waitForText(dir_ / "daemon.log", "source aravis:", std::chrono::seconds(20)))
       << readText(dir_ / "daemon.log");
   std::this_thread::sleep_for(std::chrono::seconds(2));
   std::vector<ProcessFootprint> at_reconnect;
-  std::vector<double> cycle_s;
+  double loss_total_s = 0.0, cycle_total_s = 0.0;
   for (int k = 1; k <= kAravisCycles; ++k) {
     SCOPED_TRACE("cycle " + std::to_string(k));
     const auto killed = Clock::now();
     fakes_[1]->kill(SIGKILL);
     const auto lost = [&] { return countText(dir_ / "daemon.log", "device lost") >= k; };
     while (!lost() && Clock::now() - killed < std::chrono::seconds(30))
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
     ASSERT_TRUE(lost()) << readText(dir_ / "daemon.log");
     const double loss_s = std::chrono::duration<double>(Clock::now() - killed).count();
     startFake(1);
-    ASSERT_TRUE(waitForText(dir_ / "daemon.log", reconnectLine(k), std::chrono::seconds(30)))
+    ASSERT_TRUE(waitForText(dir_ / "daemon.log", reconnectLine(k), std::chrono::seconds(30),
+                            std::chrono::milliseconds(10)))
         << readText(dir_ / "daemon.log") << readText(dir_ / "fake1.log");
-    cycle_s.push_back(std::chrono::duration<double>(Clock::now() - killed).count());
-    std::printf("aravis reconnect %d: lost %.1f s after the kill, reconnected %.1f s after it\n", k, loss_s,
-                cycle_s.back());
-    // A few paired frames after every return.
+    const double cycle_s = std::chrono::duration<double>(Clock::now() - killed).count();
+    loss_total_s += loss_s;
+    cycle_total_s += cycle_s;
+    // A few paired frames after every return; the footprint at the same phase of every cycle.
     std::this_thread::sleep_for(std::chrono::seconds(1));
     at_reconnect.push_back(footprint(daemon.pid()));
+    std::printf("aravis reconnect %d: lost %.2f s after the kill, reconnected %.2f s after it; %d fds, %ld KiB RSS\n",
+                k, loss_s, cycle_s, at_reconnect.back().fds, at_reconnect.back().rss_kib);
     ASSERT_TRUE(daemon.running()) << readText(dir_ / "daemon.log");
   }
   daemon.kill(SIGTERM);
   ASSERT_EQ(daemon.waitExit(std::chrono::seconds(20)), 0) << readText(dir_ / "daemon.log");
   const std::string log = readText(dir_ / "daemon.log");
   EXPECT_EQ(countText(dir_ / "daemon.log", "camera 0 ("), 0) << "camera 0 was never lost\n" << log;
-  std::printf("aravis reconnect: at reconnect 1/%d: %d/%d fds, %ld/%ld KiB RSS\n", kAravisCycles,
-              at_reconnect.front().fds, at_reconnect.back().fds, at_reconnect.front().rss_kib,
-              at_reconnect.back().rss_kib);
-  // Aravis threads and sockets of each camera come and go with it: as many after the last
-  // reconnect as after the first.
-  EXPECT_EQ(at_reconnect.back().fds, at_reconnect.front().fds);
+  EXPECT_EQ(log.find(reconnectLine(kAravisCycles + 1)), std::string::npos) << log;
+
+  std::printf("aravis reconnect: mean %.2f s from the kill to the loss, %.2f s to the reconnect\n",
+              loss_total_s / kAravisCycles, cycle_total_s / kAravisCycles);
+  // Aravis's threads and sockets of each camera come and go with it.
+  expectNoLeakAcrossReconnects("aravis reconnect", at_reconnect, kAravisRssSlackKib);
 
   const Output out = readOutput(dir_ / "out.lcmlog");
   expectReconnectedRun(out, 1, kAravisCycles, kFakeRateHz, 0.25);

@@ -48,6 +48,15 @@ struct AravisOptions {
   int buffer_count = 16;
   /// GigE Vision GevSCPSPacketSize in bytes (jumbo frames: 8000 and more); unset = camera's.
   std::optional<int> packet_size_bytes;
+  /// Loss of a GigE camera (docs/aravis.md, "Loss"): once its stream has delivered nothing for
+  /// probe_after_ms, the camera is asked on a GVCP socket of its own (GvcpProbe) whether it is
+  /// still there and still controlled, up to probe_attempts times, probe_timeout_ms each; no
+  /// answer, or nobody in control, is kDeviceLost. Asked again every probe_after_ms while the
+  /// stream stays silent (a camera waiting for its trigger answers). 0 = only Aravis's
+  /// heartbeat, which takes about 6 s.
+  double probe_after_ms = 1000.0;
+  double probe_timeout_ms = 200.0;
+  int probe_attempts = 3;
   /// Maps each camera's timestamps to host time (docs/aravis.md, "Timestamps"). min_latency_ns
   /// is the floor from the end of exposure to the frame's arrival (readout and transfer).
   ClockMapperOptions clock;
