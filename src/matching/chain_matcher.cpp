@@ -377,7 +377,11 @@ class ChainSearch {
       const Vec3 offset = position(chain, marker) - centroid;
       scatter.noalias() += offset * offset.transpose();
     }
-    const Eigen::SelfAdjointEigenSolver<Mat3> solver(scatter);
+    // The closed-form 3×3 solver instead of the iterative one (6 % of matching with a prior,
+    // measured): the normal only has to be good to far below planarity_tolerance (for a
+    // straight chain, where it is ill-defined, every plane through the line fits).
+    Eigen::SelfAdjointEigenSolver<Mat3> solver;
+    solver.computeDirect(scatter);
     const Vec3 normal = solver.eigenvectors().col(0);
     double planarity = 0.0;
     for (int marker = 0; marker < kMarkerCount; ++marker) {

@@ -257,14 +257,16 @@ std::optional<Vec3> triangulatePair(const StereoPairGeometry& pair, const ImageP
     Vec3 step;
     if (!gaussNewtonStep(normal_matrix, gradient, step)) return std::nullopt;
     p_cama += step;
+    // The squared residual after the step, from the Gauss-Newton model (|r + J s|² = |r|² + gᵀs
+    // when N s = −g) instead of projecting both views again: the last step is micrometres, so
+    // the model's error is of the order of 10⁻⁹ px.
+    squared_residual_sum = std::max(0.0, squared_residual_sum + gradient.dot(step));
     if (step.norm() < kTwoViewConvergedStep) break;
   }
-  // The RMS at the final point needs no Jacobians.
-  const std::optional<Vec2> pixel_a = pair.model_a.project(p_cama);
-  const std::optional<Vec2> pixel_b = pair.model_b.project(pair.T_camb_cama * p_cama);
-  if (!pixel_a || !pixel_b) return std::nullopt;
-  squared_residual_sum =
-      (*pixel_a - point_a.pixel).squaredNorm() + (*pixel_b - point_b.pixel).squaredNorm();
+  // In front of both cameras as CameraModel::project() has it (z > 1 mm), which the last step
+  // could in principle undo.
+  constexpr double kMinDepth = 1e-3;
+  if (!(p_cama.z() > kMinDepth) || !((pair.T_camb_cama * p_cama).z() > kMinDepth)) return std::nullopt;
   const Vec3 p_world = pair.T_world_cama * p_cama;
   if (!p_world.allFinite() || !std::isfinite(squared_residual_sum)) return std::nullopt;
   if (reprojection_rms_px != nullptr) *reprojection_rms_px = std::sqrt(0.5 * squared_residual_sum);
