@@ -3,10 +3,13 @@
 // shim. What the daemon wrote (--lcm-url file://…) is decoded with the generated types and
 // checked against what the cameras did. ctest runs this binary under tests/publish/netns_run.sh,
 // so every test has a private network namespace; 127.0.0.2 is added to its lo here.
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
 #include <lcm/eventlog.h>
 #include <signal.h>
 #include <sys/prctl.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -14,6 +17,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -311,6 +315,44 @@ constexpr int kFakeHeightPx = 240;
 /// 4 pending frames behind the other's (both sides of such frames are dropped).
 constexpr double kFakeRateHz = 10.0;
 
+/// arv-fake-gv-camera-0.8 sleeps through frame instants when its poll timeout wraps (Aravis 0.8;
+/// docs/virtual_rig.md, "The waker"), which a real camera never does, and a short run then has
+/// too few pairs. The tests keep the fake cameras awake as VirtualRig keeps its own: an empty
+/// datagram to each one's GVCP port every 2 ms, which the camera reads as 0 bytes and ignores;
+/// a frame is then served at most 2 ms late instead of a period.
+class GvcpWaker {
+ public:
+  explicit GvcpWaker(const std::vector<std::string>& addresses)
+      : socket_(::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0)) {
+    for (const std::string& address : addresses) {
+      sockaddr_in target{};
+      target.sin_family = AF_INET;
+      target.sin_port = htons(3956);
+      if (inet_pton(AF_INET, address.c_str(), &target.sin_addr) == 1) targets_.push_back(target);
+    }
+    thread_ = std::thread([this] {
+      while (!stop_) {
+        for (const sockaddr_in& target : targets_)
+          ::sendto(socket_, nullptr, 0, MSG_DONTWAIT, reinterpret_cast<const sockaddr*>(&target), sizeof target);
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      }
+    });
+  }
+  ~GvcpWaker() {
+    stop_ = true;
+    thread_.join();
+    if (socket_ >= 0) ::close(socket_);
+  }
+  GvcpWaker(const GvcpWaker&) = delete;
+  GvcpWaker& operator=(const GvcpWaker&) = delete;
+
+ private:
+  int socket_;
+  std::vector<sockaddr_in> targets_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
 class AravisDaemon : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -326,6 +368,7 @@ class AravisDaemon : public ::testing::Test {
         << "cannot add 127.0.0.2 to the namespace's lo";
     dir_ = freshDir("ft_e2e_aravis");
     for (int i = 0; i < 2; ++i) startFake(i);
+    waker_ = std::make_unique<GvcpWaker>(std::vector<std::string>{kAddresses[0], kAddresses[1]});
     // Discovery, not a sleep: both cameras answer within a few hundred ms.
     for (int attempt = 0; attempt < 100; ++attempt) {
       for (int i = 0; i < 2; ++i)
@@ -371,6 +414,7 @@ class AravisDaemon : public ::testing::Test {
 
   fs::path dir_, calibration_, config_;
   std::unique_ptr<Child> fakes_[2];
+  std::unique_ptr<GvcpWaker> waker_;
 };
 
 void expectHealthyAravisRun(const Output& out) {
@@ -384,9 +428,9 @@ void expectHealthyAravisRun(const Output& out) {
     EXPECT_EQ(last.incomplete[c], 0);
     EXPECT_EQ(last.missing_packets[c], 0);
   }
-  // Nearly every frame of camera 0 finds its partner. Not all: a fake camera that wakes more
-  // than a period late skips that frame (its block ids stay consecutive, so it is no drop), and
-  // a frame that reaches the host more than 4 frames behind its partner loses it.
+  // Nearly every frame of camera 0 finds its partner. Not all: the first and last frames of a
+  // run may find no partner, and a frame that reaches the host more than 4 frames behind its
+  // partner loses it (GvcpWaker keeps the fake cameras from skipping instants).
   EXPECT_GE(static_cast<double>(last.pairs_made), 0.9 * static_cast<double>(last.frames_received[0]));
   EXPECT_FALSE(last.desync);
 }
