@@ -236,12 +236,11 @@ class AravisCameraStream final : public CameraStream {
 
   int bits_per_pixel_ = 8;
   TimeNs exposure_ns_ = 0;
-  BlockIdTracker ids_;
+  StreamLossCounter losses_;
   // A restarted camera numbers its blocks from 1 again.
   SequenceContinuation sequences_;
   ClockMapper clock_;
   ClockMapperOptions clock_options_;
-  std::int64_t lost_since_frame_ = 0;
   static constexpr guint kNoInfo = std::numeric_limits<guint>::max();
   guint missing_packets_info_ = kNoInfo;
   guint resent_packets_info_ = kNoInfo;
@@ -457,10 +456,9 @@ void AravisCameraStream::onControlLost(ArvDevice*, gpointer self) {
 }
 
 void AravisCameraStream::startAcquisition(bool resumed) {
-  ids_ = {};
+  losses_ = {};
   // A camera that comes back may have restarted its clock.
   clock_ = ClockMapper(clock_options_);
-  lost_since_frame_ = 0;
   if (resumed) sequences_.resume();
   if (!resumed) {
     sequences_ = {};
@@ -567,8 +565,6 @@ GrabStatus AravisCameraStream::grab(CameraFrame& frame, TimeNs timeout_ns) noexc
     }
     const TimeNs arrival_t_ns = monotonicNowNs();
     heard_from_ns_ = arrival_t_ns;
-    const BlockIdTracker::Step step = ids_.next(arv_buffer_get_frame_id(buffer));
-    dropped_ += step.dropped_before;
 
     bool complete = arv_buffer_get_status(buffer) == ARV_BUFFER_STATUS_SUCCESS;
     if (complete) {
@@ -585,7 +581,7 @@ GrabStatus AravisCameraStream::grab(CameraFrame& frame, TimeNs timeout_ns) noexc
     }
     if (!complete) {
       ++incomplete_;
-      lost_since_frame_ += step.dropped_before + 1;
+      losses_.incomplete();
       arv_stream_push_buffer(stream_, buffer);
       continue;
     }
@@ -595,9 +591,10 @@ GrabStatus AravisCameraStream::grab(CameraFrame& frame, TimeNs timeout_ns) noexc
     frame.arrival_t_ns = arrival_t_ns;
     frame.t_ns = midExposureHostNs(
         frame.device_t_ns, receivedHostNs(arv_buffer_get_system_timestamp(buffer), arrival_t_ns));
-    frame.sequence = sequences_.next(step.sequence, frame.t_ns);
-    frame.dropped_before = lost_since_frame_ + step.dropped_before;
-    lost_since_frame_ = 0;
+    const StreamLossCounter::Delivered delivered = losses_.complete(arv_buffer_get_frame_id(buffer));
+    dropped_ += delivered.never_arrived;
+    frame.sequence = sequences_.next(delivered.sequence, frame.t_ns);
+    frame.dropped_before = delivered.lost_before;
     arv_stream_push_buffer(stream_, buffer);
     ++frames_;
     updatePacketStats();

@@ -41,6 +41,16 @@ BlockIdTracker::Step BlockIdTracker::next(std::uint64_t frame_id) noexcept {
   return {sequence_, static_cast<std::int64_t>(advance) - 1};
 }
 
+StreamLossCounter::Delivered StreamLossCounter::complete(std::uint64_t frame_id) noexcept {
+  const BlockIdTracker::Step step = ids_.next(frame_id);
+  Delivered delivered;
+  delivered.sequence = step.sequence;
+  delivered.lost_before = std::max(step.dropped_before, incomplete_since_complete_);
+  delivered.never_arrived = std::max<std::int64_t>(0, step.dropped_before - incomplete_since_complete_);
+  incomplete_since_complete_ = 0;
+  return delivered;
+}
+
 bool copyMonoToGrey8(const void* data, std::size_t size_bytes, int width_px, int height_px,
                      std::ptrdiff_t stride_bytes, int bits_per_pixel, Image& out) noexcept {
   if (data == nullptr || width_px <= 0 || height_px <= 0 || bits_per_pixel < 8 ||

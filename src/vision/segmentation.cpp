@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -406,14 +407,57 @@ bool segmentKernelSupported(SegmentKernel kernel) {
   }
 }
 
-SegmentKernel bestSegmentKernel() {
-  static const SegmentKernel best = [] {
+SegmentKernel widestSegmentKernel() {
+  static const SegmentKernel widest = [] {
     for (const SegmentKernel kernel : {SegmentKernel::kAvx512, SegmentKernel::kAvx2}) {
       if (segmentKernelSupported(kernel)) return kernel;
     }
     return SegmentKernel::kScalar;
   }();
-  return best;
+  return widest;
+}
+
+SegmentKernelTrials::SegmentKernelTrials() {
+  for (const SegmentKernel kernel : {SegmentKernel::kAvx512, SegmentKernel::kAvx2}) {
+    if (segmentKernelSupported(kernel)) candidates_[static_cast<std::size_t>(candidate_count_++)] = kernel;
+  }
+  if (candidate_count_ == 0) candidates_[static_cast<std::size_t>(candidate_count_++)] = SegmentKernel::kScalar;
+  settled_ = candidate_count_ == 1;
+  chosen_ = candidates_[0];
+}
+
+SegmentKernelTrials::SegmentKernelTrials(SegmentKernel first, SegmentKernel second)
+    : candidates_{first, second}, candidate_count_(2), chosen_(first) {}
+
+SegmentKernelTrials::SegmentKernelTrials(SegmentKernel only)
+    : candidates_{only, only}, candidate_count_(1), settled_(true), chosen_(only) {}
+
+SegmentKernel SegmentKernelTrials::next() const {
+  return settled_ ? chosen_ : candidates_[static_cast<std::size_t>(turn_)];
+}
+
+void SegmentKernelTrials::record(std::int64_t duration_ns) {
+  if (settled_) return;
+  const auto turn = static_cast<std::size_t>(turn_);
+  samples_ns_[turn][static_cast<std::size_t>(sample_count_[turn]++)] = duration_ns;
+  turn_ = (turn_ + 1) % candidate_count_;
+  if (sample_count_[static_cast<std::size_t>(candidate_count_ - 1)] < kTrialsPerKernel) return;
+  int fastest = 0;
+  for (int c = 1; c < candidate_count_; ++c) {
+    if (medianNs(c) < medianNs(fastest)) fastest = c;
+  }
+  chosen_ = candidates_[static_cast<std::size_t>(fastest)];
+  settled_ = true;
+}
+
+std::int64_t SegmentKernelTrials::medianNs(int index) const {
+  const auto c = static_cast<std::size_t>(index);
+  const int count = sample_count_[c];
+  if (count == 0) return 0;
+  std::array<std::int64_t, kTrialsPerKernel> sorted = samples_ns_[c];
+  const auto middle = sorted.begin() + count / 2;
+  std::nth_element(sorted.begin(), middle, sorted.begin() + count);
+  return *middle;
 }
 
 const char* segmentKernelName(SegmentKernel kernel) {
@@ -436,9 +480,18 @@ void segment(const ImageView& image, const SegmentOptions& options, SegmentScrat
 
 void segmentWith(SegmentKernel kernel, const ImageView& image, const SegmentOptions& options,
                  SegmentScratch& s, std::vector<Blob>& out) {
-  if (kernel == SegmentKernel::kAuto || !segmentKernelSupported(kernel)) {
-    kernel = bestSegmentKernel();
+  if (kernel == SegmentKernel::kAuto) {
+    SegmentKernelTrials& trials = s.kernel_trials;
+    if (trials.settled() || image.empty()) {
+      segmentWith(trials.next(), image, options, s, out);
+      return;
+    }
+    const auto start = std::chrono::steady_clock::now();
+    segmentWith(trials.next(), image, options, s, out);
+    trials.record(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - start).count());
+    return;
   }
+  if (!segmentKernelSupported(kernel)) kernel = widestSegmentKernel();
   const RowScanner scan_row = rowScanner(kernel);
   out.clear();
   s.run_start.clear();

@@ -33,6 +33,36 @@ TEST(BlockIdTracker, GapsCountAsDropped) {
   EXPECT_EQ(steps[3].dropped_before, 0);
 }
 
+TEST(StreamLossCounter, IncompleteBuffersBetweenCompleteOnesAreNotChargedAsNeverArrived) {
+  StreamLossCounter losses;
+  EXPECT_EQ(losses.complete(10).never_arrived, 0);
+  losses.incomplete();  // 11, damaged
+  const auto after_damage = losses.complete(12);
+  EXPECT_EQ(after_damage.sequence, 12);
+  EXPECT_EQ(after_damage.lost_before, 1);
+  EXPECT_EQ(after_damage.never_arrived, 0);
+  losses.incomplete();  // 13 damaged, 14 and 15 never came
+  const auto after_both = losses.complete(16);
+  EXPECT_EQ(after_both.lost_before, 3);
+  EXPECT_EQ(after_both.never_arrived, 2);
+  EXPECT_EQ(losses.complete(17).lost_before, 0);
+}
+
+TEST(StreamLossCounter, IncompleteBuffersWithStrayIdsAtTheStartChargeNothing) {
+  // What a CI run saw: two incomplete buffers before the first complete frame, whose ids (not
+  // read here) were 65,401 away from it. Counting starts at the first complete frame.
+  StreamLossCounter losses;
+  losses.incomplete();
+  losses.incomplete();
+  const auto first = losses.complete(65402);
+  EXPECT_EQ(first.never_arrived, 0);
+  EXPECT_EQ(first.sequence, 65402);
+  EXPECT_EQ(first.lost_before, 2);
+  const auto second = losses.complete(65403);
+  EXPECT_EQ(second.never_arrived, 0);
+  EXPECT_EQ(second.lost_before, 0);
+}
+
 TEST(BlockIdTracker, GigEVisionWrapSkipsTheReservedZero) {
   const auto steps = feed({65534, 65535, 1, 2});
   EXPECT_EQ(steps[2].sequence, 65536);

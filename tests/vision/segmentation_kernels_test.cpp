@@ -188,10 +188,84 @@ SegmentOptions acceptEverything(int threshold) {
 TEST(SegmentationKernels, ThisMachineHasTheSimdKernels) {
   // Printed, not asserted: a CI machine without AVX2 still runs every test on the kernels it has.
   for (const SegmentKernel k : supportedKernels()) std::printf("kernel %s supported\n", segmentKernelName(k));
-  std::printf("segment() uses %s\n", segmentKernelName(bestSegmentKernel()));
+  const SegmentKernelTrials trials;
+  for (int k = 0; k < trials.candidateCount(); ++k) {
+    std::printf("segment() times %s\n", segmentKernelName(trials.candidate(k)));
+    EXPECT_TRUE(segmentKernelSupported(trials.candidate(k)));
+    EXPECT_NE(trials.candidate(k), SegmentKernel::kAuto);
+  }
   EXPECT_TRUE(segmentKernelSupported(SegmentKernel::kScalar));
-  EXPECT_NE(bestSegmentKernel(), SegmentKernel::kAuto);
-  EXPECT_TRUE(segmentKernelSupported(bestSegmentKernel()));
+  EXPECT_TRUE(segmentKernelSupported(widestSegmentKernel()));
+  EXPECT_NE(widestSegmentKernel(), SegmentKernel::kAuto);
+}
+
+TEST(SegmentKernelTrials, TakesTurnsThenKeepsTheKernelWithTheLowerMedian) {
+  SegmentKernelTrials trials(SegmentKernel::kAvx512, SegmentKernel::kAvx2);
+  // The first kernel is faster on most frames but has the single fastest and slowest frames
+  // too: a mean or a minimum would mislead, the median does not.
+  const std::int64_t avx512_ns[] = {130000, 50000, 132000, 129000, 131000, 2000000, 133000, 128000, 134000};
+  const std::int64_t avx2_ns[] = {111000, 112000, 110000, 113000, 109000, 111000, 112000, 110000, 114000};
+  for (int i = 0; i < SegmentKernelTrials::kTrialsPerKernel; ++i) {
+    ASSERT_FALSE(trials.settled());
+    EXPECT_EQ(trials.next(), SegmentKernel::kAvx512) << "turn " << i;
+    trials.record(avx512_ns[i]);
+    ASSERT_FALSE(trials.settled());
+    EXPECT_EQ(trials.next(), SegmentKernel::kAvx2) << "turn " << i;
+    trials.record(avx2_ns[i]);
+  }
+  ASSERT_TRUE(trials.settled());
+  EXPECT_EQ(trials.medianNs(0), 131000);
+  EXPECT_EQ(trials.medianNs(1), 111000);
+  EXPECT_EQ(trials.next(), SegmentKernel::kAvx2);
+  trials.record(1);  // settled: later frames change nothing
+  EXPECT_EQ(trials.next(), SegmentKernel::kAvx2);
+  EXPECT_EQ(trials.medianNs(1), 111000);
+
+  SegmentKernelTrials reversed(SegmentKernel::kAvx2, SegmentKernel::kAvx512);
+  for (int i = 0; i < SegmentKernelTrials::kTrialsPerKernel; ++i) {
+    reversed.record(avx2_ns[i]);
+    reversed.record(avx2_ns[i] - 20000);
+  }
+  EXPECT_EQ(reversed.next(), SegmentKernel::kAvx512);
+}
+
+TEST(SegmentKernelTrials, ASingleCandidateIsSettledFromTheStart) {
+  const SegmentKernelTrials only(SegmentKernel::kScalar);
+  EXPECT_TRUE(only.settled());
+  EXPECT_EQ(only.next(), SegmentKernel::kScalar);
+}
+
+TEST(SegmentKernelTrials, SegmentSettlesOnItsOwnFramesWithTheSameBlobs) {
+  // Real frames through segment(): every frame of the trials, whichever kernel its turn gave,
+  // has the reference's blobs, and after the trials the scratch keeps one supported kernel.
+  sim::ScenarioSpec spec = sim::scenarioByName("clutter20");
+  spec.frames = 1;
+  sim::Simulator simulator(sim::makeRig(), GloveModel{}, spec);
+  std::vector<Image> images;
+  sim::FrameTruth truth;
+  simulator.render(0, images, truth);
+  const Image& image = images[0];
+  const SegmentOptions options;
+  const std::vector<Blob> expected = referenceSegment(image.view(), options);
+  ASSERT_GE(expected.size(), 4u);
+  SegmentScratch scratch;
+  std::vector<Blob> blobs;
+  const int trial_frames = scratch.kernel_trials.candidateCount() == 1
+                               ? 0
+                               : 2 * SegmentKernelTrials::kTrialsPerKernel;
+  for (int frame = 0; frame < trial_frames + 3; ++frame) {
+    SCOPED_TRACE(frame);
+    EXPECT_EQ(scratch.kernel_trials.settled(), frame >= trial_frames);
+    segment(image.view(), options, scratch, blobs);
+    expectIdentical(blobs, expected);
+  }
+  EXPECT_TRUE(scratch.kernel_trials.settled());
+  EXPECT_TRUE(segmentKernelSupported(scratch.kernel_trials.next()));
+  if (trial_frames > 0) {
+    for (int k = 0; k < scratch.kernel_trials.candidateCount(); ++k) {
+      EXPECT_GT(scratch.kernel_trials.medianNs(k), 0) << k;
+    }
+  }
 }
 
 TEST(SegmentationKernels, EveryThresholdAndRowAlignmentGivesTheSameRuns) {
@@ -289,7 +363,7 @@ TEST(SegmentationKernels, SimulatedFramesWithClutter) {
   }
 }
 
-TEST(SegmentationKernels, UnsupportedKernelFallsBackToTheBest) {
+TEST(SegmentationKernels, UnsupportedKernelFallsBackToTheWidest) {
   Image image(200, 3, 0);
   image.row(1)[150] = 250;
   SegmentScratch scratch;

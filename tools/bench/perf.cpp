@@ -316,6 +316,11 @@ SegmentComparison compareSegmentation(FrameRing& ring, const PerfOptions& option
     c.speedup_vs_ccws.push_back(ratio(ccws_p50, segment_p50));
     c.speedup_vs_contours.push_back(ratio(contours_p50, segment_p50));
   }
+  const SegmentKernelTrials& trials = scratch.kernel_trials;
+  c.chosen_kernel = segmentKernelName(trials.next());
+  for (int k = 0; k < trials.candidateCount(); ++k) {
+    c.trial_median_us.emplace_back(segmentKernelName(trials.candidate(k)), 1e-3 * static_cast<double>(trials.medianNs(k)));
+  }
   c.floor = spreadOf(floor_all);
   c.segment = spreadOf(segment_all);
   c.segment_scalar = spreadOf(scalar_all);
@@ -535,12 +540,22 @@ std::string markdownTable(const std::vector<std::string>& header, const std::vec
   return out.str();
 }
 
+std::string trialsSentence(const SegmentComparison& c) {
+  std::string text = "segment() settled on the " + c.chosen_kernel + " kernel after timing";
+  for (std::size_t k = 0; k < c.trial_median_us.size(); ++k) {
+    text += (k == 0 ? " " : " and ") + c.trial_median_us[k].first + " (median " +
+            number(c.trial_median_us[k].second, 1) + " µs)";
+  }
+  return text + " on its first " + std::to_string(c.trial_median_us.size() * SegmentKernelTrials::kTrialsPerKernel) +
+         " cold frames, in turns (SegmentKernelTrials).";
+}
+
 std::vector<Row> segmentationRows(const SegmentComparison& c) {
   const auto row = [&](const std::string& name, const Spread& s) {
     return Row{name, {number(s.p50_us, 1), number(s.p99_us, 1), number(ratio(s.p50_us, c.floor.p50_us), 2),
                       number(ratio(s.p50_us, c.segment.p50_us), 1)}};
   };
-  std::vector<Row> rows = {row("memory read (floor)", c.floor), row("segment() (" + std::string(segmentKernelName(bestSegmentKernel())) + ")", c.segment),
+  std::vector<Row> rows = {row("memory read (floor)", c.floor), row("segment() (settled on " + c.chosen_kernel + ")", c.segment),
                            row("segment(), scalar kernel", c.segment_scalar)};
   if (c.has_avx2) rows.push_back(row("segment(), AVX2 kernel", c.segment_avx2));
   if (c.has_avx512) rows.push_back(row("segment(), AVX-512 kernel", c.segment_avx512));
@@ -691,7 +706,6 @@ PerfResult runPerf(const PerfOptions& options) {
   result.ring_bytes = options.ring_mib > 0.0 ? static_cast<std::int64_t>(options.ring_mib * 1024.0 * 1024.0) : default_ring;
   // At least one bounce of two pairs of the largest frames.
   result.ring_bytes = std::max<std::int64_t>(result.ring_bytes, 4 * 2048 * 2048 * 2);
-  result.kernel = segmentKernelName(bestSegmentKernel());
   double load[1] = {0.0};
   if (getloadavg(load, 1) == 1) result.load_average_1min = load[0];
 
@@ -699,6 +713,7 @@ PerfResult runPerf(const PerfOptions& options) {
   std::cerr << "perf: ring " << (result.ring_bytes >> 20) << " MiB (last-level cache " << (result.llc_bytes >> 20)
             << " MiB), segmentation " << std::flush;
   result.segmentation = compareSegmentation(ring, options);
+  result.kernel = result.segmentation.chosen_kernel;
   std::cerr << " pairs 1280 × 1024 " << std::flush;
   result.pair = runPairs(ring, 1280, 1024, 20, options);
   std::cerr << " 640 × 480 " << std::flush;
@@ -719,7 +734,8 @@ PerfResult runPerf(const PerfOptions& options) {
 
 std::string perfTable(const PerfResult& r) {
   std::ostringstream out;
-  out << plainTable(kSegmentationHeader, segmentationRows(r.segmentation)) << "\n"
+  out << trialsSentence(r.segmentation) << "\n"
+      << plainTable(kSegmentationHeader, segmentationRows(r.segmentation)) << "\n"
       << plainTable(kPairHeader, pairRows(r.by_resolution.empty() ? std::vector<PairRun>{r.pair_640, r.pair}
                                                                    : r.by_resolution));
   if (!r.by_clutter.empty()) out << "\n" << plainTable(kPairHeader, pairRows(r.by_clutter));
@@ -748,6 +764,11 @@ std::string perfJson(const PerfResult& r, const std::string& machine) {
       << "  \"ring_bytes\": " << r.ring_bytes << ",\n"
       << "  \"repeats\": " << r.options.repeats << ",\n"
       << "  \"kernel\": \"" << r.kernel << "\",\n"
+      << "  \"kernel_trials_median_us\": {" << [&] {
+           std::string text;
+           for (const auto& [name, us] : c.trial_median_us) text += (text.empty() ? "\"" : ", \"") + name + "\": " + number(us, 2);
+           return text;
+         }() << "},\n"
       << "  \"blobs_per_frame\": " << number(c.blobs_per_frame, 2) << ",\n"
       << "  \"floor_us\": " << number(c.floor.p50_us, 2) << ",\n"
       << "  \"segment_us\": " << number(c.segment.p50_us, 2) << ",\n"
@@ -810,7 +831,7 @@ std::string perfMarkdown(const PerfResult& r) {
       << range(c.vs_floor, 2) << "], " << number(median(c.speedup_vs_ccws), 1)
       << "× faster than `threshold` + `connectedComponentsWithStats` [" << range(c.speedup_vs_ccws, 1) << "], "
       << number(median(c.speedup_vs_contours), 1) << "× faster than `threshold` + `findContours` + `moments` ["
-      << range(c.speedup_vs_contours, 1) << "].\n\n"
+      << range(c.speedup_vs_contours, 1) << "]. " << trialsSentence(c) << "\n\n"
       << markdownTable(kSegmentationHeader, segmentationRows(c)) << "\n"
       << "Full stereo pair (both images segmented, candidates, chain matching, filter, `toPose` + `encode`), "
          "simulated `slow` scenario with glints bright enough to be blobs, times in µs (wall clock unless \"CPU\": "

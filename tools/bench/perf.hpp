@@ -37,6 +37,10 @@ struct SegmentComparison {
   /// One frame in cache, segmented (and read) again and again: the computation without DRAM.
   Spread floor_hot, segment_hot;
   bool has_avx2 = false, has_avx512 = false;
+  /// The kernel segment() settled on after timing the candidates on the first cold frames, and
+  /// each candidate's median there (SegmentKernelTrials).
+  std::string chosen_kernel;
+  std::vector<std::pair<std::string, double>> trial_median_us;
   /// Per repeat: p50 ratios.
   std::vector<double> vs_floor, speedup_vs_ccws, speedup_vs_contours;
 };

@@ -28,6 +28,29 @@ class BlockIdTracker {
   std::int64_t sequence_ = 0;
 };
 
+/// What a stream lost, counted from the block ids of its complete buffers only. An incomplete
+/// buffer's id is not trusted: at the start of a stream Aravis has handed out two incomplete
+/// buffers whose ids were 65,401 before the first complete frame's (a CI run reported 65,400
+/// frames dropped in 8 s at 10 fps). The incomplete buffers between two complete ones are part
+/// of the gap in their ids, and are counted apart from the frames that never arrived.
+class StreamLossCounter {
+ public:
+  struct Delivered {
+    /// Of the frame, on the stream's own counter (BlockIdTracker).
+    std::int64_t sequence = 0;
+    /// Frames lost since the previous complete one, incomplete or never arrived.
+    std::int64_t lost_before = 0;
+    /// Of those, the ones that never arrived at all.
+    std::int64_t never_arrived = 0;
+  };
+  void incomplete() noexcept { ++incomplete_since_complete_; }
+  Delivered complete(std::uint64_t frame_id) noexcept;
+
+ private:
+  BlockIdTracker ids_;
+  std::int64_t incomplete_since_complete_ = 0;
+};
+
 /// Copies an unpacked little-endian Mono image (8 to 16 bits per pixel in 1 or 2 bytes, rows
 /// `stride_bytes` apart) into `out`, reusing its memory. Formats wider than 8 bits keep their
 /// top 8 bits: v >> (bits − 8), so Mono16 gives v / 256 and Mono12 v / 16, full scale to full

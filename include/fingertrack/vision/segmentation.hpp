@@ -7,6 +7,7 @@
 #include "fingertrack/core/image.hpp"
 #include "fingertrack/core/types.hpp"
 #include "fingertrack/core/validation.hpp"
+#include "fingertrack/vision/segment_kernel.hpp"
 
 namespace fingertrack {
 
@@ -65,6 +66,8 @@ struct SegmentScratch {
   /// Per component; coordinates relative to the component's first pixel.
   std::vector<double> sum_w, sum_wx, sum_wy, sum_wxx, sum_wxy, sum_wyy;
   std::vector<int> area, peak, saturated, min_x, min_y, max_x, max_y;
+  /// Which row-scan kernel this scratch's frames are fastest with, found on its first frames.
+  SegmentKernelTrials kernel_trials;
 };
 
 /// Segments `image` into `out` (cleared first), blobs in raster order of their first pixel.
