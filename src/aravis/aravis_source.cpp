@@ -563,6 +563,12 @@ GrabStatus AravisCameraStream::grab(CameraFrame& frame, TimeNs timeout_ns) noexc
       updatePacketStats();
       continue;
     }
+    // Aravis hands back buffers it never filled (seen at the start of a stream on a loaded
+    // machine, frame id 0): no frame, no loss, and no sign of life from the camera.
+    if (arv_buffer_get_status(buffer) == ARV_BUFFER_STATUS_CLEARED) {
+      arv_stream_push_buffer(stream_, buffer);
+      continue;
+    }
     const TimeNs arrival_t_ns = monotonicNowNs();
     heard_from_ns_ = arrival_t_ns;
 

@@ -49,8 +49,8 @@ TEST(StreamLossCounter, IncompleteBuffersBetweenCompleteOnesAreNotChargedAsNever
 }
 
 TEST(StreamLossCounter, IncompleteBuffersWithStrayIdsAtTheStartChargeNothing) {
-  // What a CI run saw: two incomplete buffers before the first complete frame, whose ids (not
-  // read here) were 65,401 away from it. Counting starts at the first complete frame.
+  // What a loaded run saw: two buffers Aravis never filled (id 0) before the fake camera's first
+  // frame, 65,401. Counting starts at the first complete frame.
   StreamLossCounter losses;
   losses.incomplete();
   losses.incomplete();
