@@ -3,6 +3,7 @@
 #include "fingertrack/vision/segmentation_kernels.hpp"
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <chrono>
 #include <cmath>
@@ -407,9 +408,13 @@ bool segmentKernelSupported(SegmentKernel kernel) {
   }
 }
 
+namespace {
+constexpr std::array kSimdKernelsWidestFirst = {SegmentKernel::kAvx512, SegmentKernel::kAvx2};
+}  // namespace
+
 SegmentKernel widestSegmentKernel() {
   static const SegmentKernel widest = [] {
-    for (const SegmentKernel kernel : {SegmentKernel::kAvx512, SegmentKernel::kAvx2}) {
+    for (const SegmentKernel kernel : kSimdKernelsWidestFirst) {
       if (segmentKernelSupported(kernel)) return kernel;
     }
     return SegmentKernel::kScalar;
@@ -418,7 +423,7 @@ SegmentKernel widestSegmentKernel() {
 }
 
 SegmentKernelTrials::SegmentKernelTrials() {
-  for (const SegmentKernel kernel : {SegmentKernel::kAvx512, SegmentKernel::kAvx2}) {
+  for (const SegmentKernel kernel : kSimdKernelsWidestFirst) {
     if (segmentKernelSupported(kernel)) candidates_[static_cast<std::size_t>(candidate_count_++)] = kernel;
   }
   if (candidate_count_ == 0) candidates_[static_cast<std::size_t>(candidate_count_++)] = SegmentKernel::kScalar;

@@ -318,8 +318,11 @@ SegmentComparison compareSegmentation(FrameRing& ring, const PerfOptions& option
   }
   const SegmentKernelTrials& trials = scratch.kernel_trials;
   c.chosen_kernel = segmentKernelName(trials.next());
-  for (int k = 0; k < trials.candidateCount(); ++k) {
-    c.trial_median_us.emplace_back(segmentKernelName(trials.candidate(k)), 1e-3 * static_cast<double>(trials.medianNs(k)));
+  // A single candidate is settled without a trial: no medians to report.
+  if (trials.candidateCount() > 1) {
+    for (int k = 0; k < trials.candidateCount(); ++k) {
+      c.trial_median_us.emplace_back(segmentKernelName(trials.candidate(k)), 1e-3 * static_cast<double>(trials.medianNs(k)));
+    }
   }
   c.floor = spreadOf(floor_all);
   c.segment = spreadOf(segment_all);
@@ -541,6 +544,7 @@ std::string markdownTable(const std::vector<std::string>& header, const std::vec
 }
 
 std::string trialsSentence(const SegmentComparison& c) {
+  if (c.trial_median_us.empty()) return "segment() used the " + c.chosen_kernel + " kernel, the only candidate on this CPU.";
   std::string text = "segment() settled on the " + c.chosen_kernel + " kernel after timing";
   for (std::size_t k = 0; k < c.trial_median_us.size(); ++k) {
     text += (k == 0 ? " " : " and ") + c.trial_median_us[k].first + " (median " +

@@ -28,12 +28,14 @@ class BlockIdTracker {
   std::int64_t sequence_ = 0;
 };
 
-/// What a stream lost, counted from the block ids of its complete buffers only: a buffer that is
-/// not complete may carry an id that is not its frame's. Aravis hands out unfilled buffers with
-/// id 0, and arv-fake-gv-camera numbers its frames from 65,401 (to reach the 16-bit wrap soon),
-/// so one such buffer at the start of a stream made a run report 65,400 frames dropped in 8 s
-/// at 10 fps. The incomplete buffers between two complete ones are part of the gap in their
-/// ids, and are counted apart from the frames that never arrived.
+/// What a stream lost, counted from the block ids of its complete buffers only, because a
+/// buffer that is not complete may carry an id that is not its frame's: Aravis's unfilled
+/// buffers carry 0, and against arv-fake-gv-camera's first id, 65,401, one of them at the start
+/// of a stream made a run report 65,400 frames dropped in 8 s at 10 fps. (The source skips
+/// unfilled buffers before they get here; this keeps any other damaged buffer's id — a wrong
+/// packet id, an aborted or mis-sized buffer — out of the count too.) The incomplete buffers
+/// between two complete ones are part of the gap in their ids, and are counted apart from the
+/// frames that never arrived.
 class StreamLossCounter {
  public:
   struct Delivered {
