@@ -114,9 +114,20 @@ void Reconstructor::processBlobs(const std::optional<MarkerPrior>& prior, Recons
       near_prior_match_us += out.times.match_us;
     }
   }
-  // No usable prior, or no full chain among the blobs near it: every pairing, so that a rematch
-  // without the prior (the tracker's recovery) sees all of them.
-  findStereoCandidates(stereo_pair_, out.points[0], out.points[1], options_.epipolar,
+  // No usable prior, or no full chain among the blobs near it: every pairing the matcher could
+  // place, with or without the prior (a rematch without it is the tracker's recovery): those at
+  // a link length from another and those near a predicted marker.
+  int predicted_count = 0;
+  if (prior) {
+    for (int k = 0; k < kMarkerCount; ++k) {
+      const Vec3& p = prior->positions[static_cast<size_t>(k)];
+      if (prior->valid[static_cast<size_t>(k)] && p.allFinite()) focus_predicted_[static_cast<size_t>(predicted_count++)] = p;
+    }
+  }
+  const CandidateFocus focus{glove_.link_lengths, options_.matcher.length_tolerance,
+                             std::span<const Vec3>(focus_predicted_.data(), static_cast<size_t>(predicted_count)),
+                             options_.matcher.prior_gate};
+  findStereoCandidates(stereo_pair_, out.points[0], out.points[1], options_.epipolar, focus,
                        stereo_scratch_, out.candidates);
   out.candidates_near_prior = false;
   out.times.candidates_us = microsecondsSince(start) - near_prior_match_us;

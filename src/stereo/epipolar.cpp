@@ -208,7 +208,8 @@ bool accumulateTwoView(const StereoPairGeometry& pair, const ImagePoint& point_a
 /// Closest point between the ray of a (through the origin of camera a's frame) and the ray of
 /// b, in camera a's frame, with the depths along both rays' z (the optical axes).
 bool rayMidpoint(const StereoPairGeometry& pair, const ImagePoint& point_a,
-                 const ImagePoint& point_b, Vec3& p_cama, double& depth_a, double& depth_b) {
+                 const ImagePoint& point_b, Vec3& p_cama, double& depth_a, double& depth_b,
+                 double* reach = nullptr) {
   const Vec3 ray_a = point_a.normalized.homogeneous();
   const Vec3 ray_b = pair.R_cama_camb * point_b.normalized.homogeneous();
   const Vec3& centre_b = pair.centre_b_cama;
@@ -225,6 +226,16 @@ bool rayMidpoint(const StereoPairGeometry& pair, const ImagePoint& point_a,
   depth_a = (bb * ac - ab * bc) / determinant;
   depth_b = (ab * ac - aa * bc) / determinant;
   p_cama = 0.5 * (depth_a * ray_a + centre_b + depth_b * ray_b);
+  if (reach != nullptr) {
+    // The exact point reprojects no worse than the point of the gap segment that splits the gap
+    // by depth; so it lies within ρ = gap · (its depth / the smaller depth) of each ray, and two
+    // rays crossing at angle θ keep points within ρ_a and ρ_b of both inside (ρ_a + ρ_b) / sin θ
+    // of their closest points (to first order in the gap).
+    const double gap = (depth_a * ray_a - centre_b - depth_b * ray_b).norm();
+    const double nearer = std::min(depth_a, depth_b);
+    const double sine = std::sqrt(determinant / (aa * bb));
+    *reach = 0.5 * gap + gap * (depth_a + depth_b) / (nearer * sine);
+  }
   return p_cama.allFinite();
 }
 
@@ -334,10 +345,71 @@ double largestSingularValueSquared(const Mat2& jacobian) {
                                             4.0 * determinant * determinant)));
 }
 
+/// Added to rayMidpoint's first-order reach, metres; pairings whose reach exceeds the largest
+/// are always in focus (their midpoint says too little: rays nearly parallel, a wide band).
+constexpr double kFocusReachMargin = 1e-4;
+constexpr double kLargestJudgedReach = 0.01;
+
+/// Marks the pending pairings in focus (CandidateFocus), judged on their midpoints with each
+/// tolerance widened by the reach of the pairings involved. A sweep over the midpoints sorted by
+/// x: a pair of pairings farther apart in x than the longest link (widened) is never a link.
+void markInFocus(const CandidateFocus& focus, StereoScratch& scratch) {
+  const auto count = scratch.pending.size();
+  scratch.in_focus.assign(count, 0);
+  if (count == 0) return;
+  double longest_link = 0.0;
+  for (const double length : focus.link_lengths) longest_link = std::max(longest_link, length);
+  double largest_reach = 0.0;
+  for (size_t k = 0; k < count; ++k) {
+    const double reach = scratch.pending[k].reach;
+    if (!(reach <= kLargestJudgedReach)) scratch.in_focus[k] = 1;
+    if (reach <= kLargestJudgedReach) largest_reach = std::max(largest_reach, reach);
+  }
+  const auto atALinkLength = [&](const StereoScratch::Pending& x, const StereoScratch::Pending& y) {
+    const double distance = (x.midpoint_world - y.midpoint_world).norm();
+    const double tolerance = focus.length_tolerance + x.reach + y.reach;
+    return std::any_of(focus.link_lengths.begin(), focus.link_lengths.end(),
+                       [&](double length) { return std::abs(distance - length) <= tolerance; });
+  };
+  // Judged pairings among themselves: a sweep over x, which pairs farther apart than the
+  // longest link (widened) never reach.
+  const double window = longest_link + focus.length_tolerance + 2.0 * largest_reach;
+  scratch.by_x.clear();
+  for (size_t k = 0; k < count; ++k) {
+    if (scratch.pending[k].reach <= kLargestJudgedReach) {
+      scratch.by_x.emplace_back(scratch.pending[k].midpoint_world.x(), static_cast<int>(k));
+    }
+  }
+  std::sort(scratch.by_x.begin(), scratch.by_x.end());
+  const size_t judged = scratch.by_x.size();
+  for (size_t first = 0; first < judged; ++first) {
+    const auto x = static_cast<size_t>(scratch.by_x[first].second);
+    for (size_t second = first + 1; second < judged && scratch.by_x[second].first - scratch.by_x[first].first <= window;
+         ++second) {
+      const auto y = static_cast<size_t>(scratch.by_x[second].second);
+      if (atALinkLength(scratch.pending[x], scratch.pending[y])) scratch.in_focus[x] = scratch.in_focus[y] = 1;
+    }
+  }
+  // A pairing not judged (in focus itself) may be any judged one's link partner.
+  for (size_t u = 0; u < count && judged < count; ++u) {
+    if (scratch.pending[u].reach <= kLargestJudgedReach) continue;
+    for (size_t k = 0; k < count; ++k) {
+      if (k != u && atALinkLength(scratch.pending[k], scratch.pending[u])) scratch.in_focus[k] = 1;
+    }
+  }
+  for (size_t k = 0; k < count; ++k) {
+    const StereoScratch::Pending& p = scratch.pending[k];
+    for (const Vec3& predicted : focus.predicted_world) {
+      if ((p.midpoint_world - predicted).norm() <= focus.prior_gate + p.reach) scratch.in_focus[k] = 1;
+    }
+  }
+}
+
 void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> points_a,
                     std::span<const ImagePoint> points_b, const std::uint8_t* usable_a,
-                    const std::uint8_t* usable_b, const EpipolarOptions& options,
-                    StereoScratch& scratch, std::vector<StereoCandidate>& out) {
+                    const std::uint8_t* usable_b, const CandidateFocus* focus,
+                    const EpipolarOptions& options, StereoScratch& scratch,
+                    std::vector<StereoCandidate>& out) {
   out.clear();
   if (!pair.valid || points_a.empty() || points_b.empty()) return;
   const auto depth_allowed = [&](double depth) {
@@ -424,12 +496,7 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
 
   const double lowest_depth = options.min_depth / kEarlyDepthFactor;
   const double highest_depth = options.max_depth * kEarlyDepthFactor;
-  Vec3 line;
-  double line_norm = 0.0;
-  const auto test = [&](size_t i, size_t j) {
-    const std::optional<double> distance_px =
-        distanceFromLinePx(line, line_norm, scratch.pixel_jacobian_b[j], points_b[j]);
-    if (!distance_px || *distance_px > options.band_px) return;
+  const auto triangulateInto = [&](size_t i, size_t j, double distance_px) {
     double rms_px = 0.0;
     const std::optional<Vec3> p_world =
         triangulatePair(pair, points_a[i], points_b[j], lowest_depth, highest_depth, &rms_px);
@@ -439,7 +506,34 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
       return;
     }
     out.push_back({pair.camera_a, pair.camera_b, static_cast<int>(i), static_cast<int>(j),
-                   *p_world, *distance_px, rms_px});
+                   *p_world, distance_px, rms_px});
+  };
+  // In focus mode a pairing waits for markInFocus; triangulatePair's own early depth test
+  // drops the same pairings here, before they are judged.
+  const auto holdBack = [&](size_t i, size_t j, double distance_px) {
+    Vec3 p_cama;
+    double depth_a = 0.0, depth_b = 0.0, reach = 0.0;
+    if (!points_a[i].normalized.allFinite() || !points_b[j].normalized.allFinite() ||
+        !rayMidpoint(pair, points_a[i], points_b[j], p_cama, depth_a, depth_b, &reach) ||
+        !(depth_a >= lowest_depth && depth_a <= highest_depth && depth_b >= lowest_depth &&
+          depth_b <= highest_depth)) {
+      return;
+    }
+    scratch.pending.push_back({static_cast<int>(i), static_cast<int>(j), distance_px,
+                               pair.T_world_cama * p_cama, reach + kFocusReachMargin});
+  };
+  scratch.pending.clear();
+  Vec3 line;
+  double line_norm = 0.0;
+  const auto test = [&](size_t i, size_t j) {
+    const std::optional<double> distance_px =
+        distanceFromLinePx(line, line_norm, scratch.pixel_jacobian_b[j], points_b[j]);
+    if (!distance_px || *distance_px > options.band_px) return;
+    if (focus != nullptr) {
+      holdBack(i, j, *distance_px);
+    } else {
+      triangulateInto(i, j, *distance_px);
+    }
   };
   const Mat3 R_camb_cama = pair.T_camb_cama.linear();
   for (size_t i = 0; i < points_a.size(); ++i) {
@@ -459,6 +553,13 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
     for (int k = scratch.bucket_start[bucket]; k < scratch.bucket_start[bucket + 1]; ++k) {
       test(i, static_cast<size_t>(scratch.bucket_points[static_cast<size_t>(k)]));
     }
+  }
+  if (focus == nullptr) return;
+  markInFocus(*focus, scratch);
+  for (size_t k = 0; k < scratch.pending.size(); ++k) {
+    if (scratch.in_focus[k] == 0) continue;
+    const StereoScratch::Pending& p = scratch.pending[k];
+    triangulateInto(static_cast<size_t>(p.blob_a), static_cast<size_t>(p.blob_b), p.epipolar_distance_px);
   }
 }
 
@@ -507,15 +608,22 @@ void projectPredicted(const CameraModel& model, const Pose3& T_cam_world,
 void findStereoCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> points_a,
                           std::span<const ImagePoint> points_b, const EpipolarOptions& options,
                           StereoScratch& scratch, std::vector<StereoCandidate>& out) {
-  findCandidates(pair, points_a, points_b, nullptr, nullptr, options, scratch, out);
+  findCandidates(pair, points_a, points_b, nullptr, nullptr, nullptr, options, scratch, out);
+}
+
+void findStereoCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> points_a,
+                          std::span<const ImagePoint> points_b, const EpipolarOptions& options,
+                          const CandidateFocus& focus, StereoScratch& scratch,
+                          std::vector<StereoCandidate>& out) {
+  findCandidates(pair, points_a, points_b, nullptr, nullptr, &focus, options, scratch, out);
 }
 
 void findStereoCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
                           std::span<const ImagePoint> points_a, std::span<const ImagePoint> points_b,
                           const EpipolarOptions& options, StereoScratch& scratch,
                           std::vector<StereoCandidate>& out) {
-  findCandidates(StereoPairGeometry(rig, a, b), points_a, points_b, nullptr, nullptr, options,
-                 scratch, out);
+  findCandidates(StereoPairGeometry(rig, a, b), points_a, points_b, nullptr, nullptr, nullptr,
+                 options, scratch, out);
 }
 
 void findStereoCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
@@ -538,7 +646,7 @@ void findStereoCandidatesNearPrior(const StereoPairGeometry& pair,
   gatePoints(points_a, scratch.predicted_a, gate_px, scratch.usable_a);
   gatePoints(points_b, scratch.predicted_b, gate_px, scratch.usable_b);
   findCandidates(pair, points_a, points_b, scratch.usable_a.data(), scratch.usable_b.data(),
-                 options, scratch, out);
+                 nullptr, options, scratch, out);
 }
 
 void findStereoCandidatesNearPrior(const Rig& rig, CameraIndex a, CameraIndex b,

@@ -664,6 +664,70 @@ TEST(ChainMatcher, NeighbourGraphHoldsEveryPairAtALinkLengthOnce) {
   }
 }
 
+TEST(ChainMatcher, TheFocusedCandidateSearchGivesTheSameMatchAsEveryCandidate) {
+  // The tracker drops, before their exact triangulation, the pairings that are neither a link
+  // length from another nor near a predicted marker (CandidateFocus). The matcher must not
+  // notice: the same markers, from the same blobs, at the same positions, with and without a
+  // prior, whole chains and partial ones, from no clutter to 200 blobs per image.
+  const Rig rig = makeSyntheticRig();
+  const StereoPairGeometry geometry(rig, 0, 1);
+  const GloveModel glove;
+  const MatcherOptions options;
+  std::mt19937_64 rng(31);
+  std::uniform_int_distribution<int> any_marker(0, kMarkerCount - 1);
+  StereoScratch stereo_scratch;
+  MatcherScratch scratch_all, scratch_focused;
+  std::array<std::vector<ImagePoint>, 2> points;
+  std::vector<StereoCandidate> all, focused;
+  size_t all_total = 0, focused_total = 0;
+  int found_total = 0;
+  for (const int spurious : {0, 20, 50, 200}) {
+    for (int trial = 0; trial < 150; ++trial) {
+      SceneSpec spec;
+      spec.spurious_per_image = spurious;
+      if (trial % 3 == 1) spec.lost[static_cast<size_t>(trial % 2)][static_cast<size_t>(any_marker(rng))] = true;
+      if (trial % 3 == 2) {
+        spec.lost[0][static_cast<size_t>(any_marker(rng))] = true;
+        spec.lost[1][static_cast<size_t>(any_marker(rng))] = true;
+      }
+      const Scene scene = makeScene(rig, spec, rng);
+      for (int camera = 0; camera < 2; ++camera) {
+        undistortPoints(rig.camera(camera).model, scene.pixels[static_cast<size_t>(camera)],
+                        points[static_cast<size_t>(camera)]);
+      }
+      std::optional<MarkerPrior> prior;
+      std::vector<Vec3> predicted;
+      if (trial % 2 == 0) {
+        prior = noisyPrior(scene.truth, 0.002, rng);
+        prior->valid[static_cast<size_t>(any_marker(rng))] = trial % 4 != 0;
+        for (size_t m = 0; m < kMarkerCount; ++m) {
+          if (prior->valid[m]) predicted.push_back(prior->positions[m]);
+        }
+      }
+      findStereoCandidates(geometry, points[0], points[1], EpipolarOptions{}, stereo_scratch, all);
+      const CandidateFocus focus{glove.link_lengths, options.length_tolerance, predicted, options.prior_gate};
+      findStereoCandidates(geometry, points[0], points[1], EpipolarOptions{}, focus, stereo_scratch, focused);
+      const ChainMatch from_all = matchChain(glove, all, options, prior, scratch_all);
+      const ChainMatch from_focused = matchChain(glove, focused, options, prior, scratch_focused);
+      ASSERT_EQ(from_focused.foundCount(), from_all.foundCount()) << spurious << " spurious, trial " << trial;
+      for (size_t m = 0; m < kMarkerCount; ++m) {
+        ASSERT_EQ(from_focused.found(static_cast<int>(m)), from_all.found(static_cast<int>(m)));
+        if (!from_all.found(static_cast<int>(m))) continue;
+        EXPECT_EQ(from_focused.positions[m], from_all.positions[m]);
+        const StereoCandidate& a = all[static_cast<size_t>(from_all.candidate[m])];
+        const StereoCandidate& f = focused[static_cast<size_t>(from_focused.candidate[m])];
+        EXPECT_EQ(f.blob_a, a.blob_a);
+        EXPECT_EQ(f.blob_b, a.blob_b);
+      }
+      all_total += all.size();
+      focused_total += focused.size();
+      found_total += from_all.foundCount();
+    }
+  }
+  EXPECT_GT(found_total, 4 * 600 / 2);  // chains were found: the comparison is not vacuous
+  EXPECT_LT(focused_total, all_total / 2) << "all " << all_total << ", focused " << focused_total;
+}
+
 TEST(MatcherOptions, DefaultsAreValidAndBadValuesAreNamed) {
   EXPECT_TRUE(MatcherOptions{}.validate().empty());
   MatcherOptions options;

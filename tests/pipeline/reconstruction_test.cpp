@@ -98,6 +98,10 @@ TEST(Reconstructor, CandidatesNearThePriorGiveTheChainOfTheFullSearch) {
   Reconstruction a, b;
   int full = 0, near_prior = 0;
   size_t candidates_all = 0, candidates_near = 0;
+  // Every pairing in the band: the full search itself keeps only those in focus.
+  const StereoPairGeometry pair(reference.rig(), 0, 1);
+  StereoScratch scratch;
+  std::vector<StereoCandidate> every_pairing;
   for (int i = 0; i < kFrames; ++i) {
     const std::vector<ImageView>& views = frames.render(i);
     // Offsets up to most of the matcher's 15 mm gate, and one far outside it.
@@ -110,7 +114,8 @@ TEST(Reconstructor, CandidatesNearThePriorGiveTheChainOfTheFullSearch) {
     if (b.candidates_near_prior) {
       ++near_prior;
       candidates_near += b.candidates.size();
-      candidates_all += a.candidates.size();
+      findStereoCandidates(pair, a.points[0], a.points[1], EpipolarOptions{}, scratch, every_pairing);
+      candidates_all += every_pairing.size();
     }
     EXPECT_FALSE(a.candidates_near_prior);
     reference.process(views, std::nullopt, a);

@@ -218,5 +218,87 @@ TEST(PriorGatedCandidates, AreExactlyTheCandidatesWithBothBlobsNearAPredictedMar
   EXPECT_GT(dropped_total, 0u);
 }
 
+/// The default glove's links and the matcher's tolerance and prior gate (metres): the focus the
+/// tracker searches with.
+constexpr std::array<double, 3> kLinkLengths{0.044, 0.026, 0.020};
+constexpr double kLengthTolerance = 0.0025;
+constexpr double kPriorGate = 0.015;
+
+/// Of `all`, those the matcher could place: at a link length (within the tolerance) from another
+/// candidate, or within the gate of a predicted marker, judged on their exact points.
+std::vector<StereoCandidate> inFocus(const std::vector<StereoCandidate>& all,
+                                     std::span<const Vec3> predicted) {
+  std::vector<StereoCandidate> kept;
+  for (size_t i = 0; i < all.size(); ++i) {
+    bool keep = std::any_of(predicted.begin(), predicted.end(), [&](const Vec3& p) {
+      return (all[i].p_world - p).norm() <= kPriorGate;
+    });
+    for (size_t j = 0; j < all.size() && !keep; ++j) {
+      const double distance = (all[i].p_world - all[j].p_world).norm();
+      for (const double length : kLinkLengths) keep = keep || (j != i && std::abs(distance - length) <= kLengthTolerance);
+    }
+    if (keep) kept.push_back(all[i]);
+  }
+  return kept;
+}
+
+TEST(FocusedCandidates, KeepEveryCandidateTheMatcherCouldPlaceAndOnlyCandidatesOfTheFullSearch) {
+  // Judged on the rays' midpoints, the focus may keep a few more than the exact test (it widens
+  // each tolerance by the rays' gap); it must never keep fewer, and what it keeps is the full
+  // search's result itself, bit for bit and in order. Bands up to 20 px stretch the gaps far
+  // beyond a marker's, so the bound on the exact point's distance from the midpoint is tested.
+  std::mt19937_64 rng(11);
+  StereoScratch scratch;
+  std::vector<ImagePoint> points_a, points_b;
+  std::vector<StereoCandidate> all, focused;
+  size_t exact_total = 0;
+  // The tracker's case: the default band, no prior, 200 blobs per image.
+  size_t all_in_clutter = 0, focused_in_clutter = 0;
+  for (const RigCase& c : rigCases()) {
+    const StereoPairGeometry geometry(c.rig, c.a, c.b);
+    for (const double band_px : {2.0, 20.0}) {
+      EpipolarOptions options;
+      options.band_px = band_px;
+      options.max_reprojection_px = band_px;
+      for (const int spurious : {0, 20, 50, 200}) {
+        for (const bool with_prior : {false, true}) {
+          simulatedPoints(c.rig, c.a, c.b, 4, spurious, rng, points_a, points_b);
+          findStereoCandidates(geometry, points_a, points_b, options, scratch, all);
+          std::vector<Vec3> predicted;
+          if (with_prior) {
+            for (size_t k = 0; k < all.size(); k += 5) predicted.push_back(all[k].p_world + Vec3(0.004, -0.003, 0.002));
+          }
+          const CandidateFocus focus{kLinkLengths, kLengthTolerance, predicted, kPriorGate};
+          findStereoCandidates(geometry, points_a, points_b, options, focus, scratch, focused);
+          // A subsequence of the full result, element for element.
+          size_t next = 0;
+          for (const StereoCandidate& candidate : focused) {
+            while (next < all.size() && (all[next].blob_a != candidate.blob_a || all[next].blob_b != candidate.blob_b)) ++next;
+            ASSERT_LT(next, all.size()) << c.name << ": a focused candidate is not in the full result";
+            expectSame({all[next]}, {candidate}, c.name);
+            ++next;
+          }
+          // Containing every candidate in focus by the exact test.
+          const std::vector<StereoCandidate> exact = inFocus(all, predicted);
+          for (const StereoCandidate& wanted : exact) {
+            EXPECT_TRUE(std::any_of(focused.begin(), focused.end(), [&](const StereoCandidate& k) {
+              return k.blob_a == wanted.blob_a && k.blob_b == wanted.blob_b;
+            })) << c.name << " band " << band_px << " px, " << spurious << " spurious: blobs " << wanted.blob_a << ", "
+                << wanted.blob_b << " dropped";
+          }
+          exact_total += exact.size();
+          if (band_px == EpipolarOptions{}.band_px && !with_prior && spurious == 200) {
+            all_in_clutter += all.size();
+            focused_in_clutter += focused.size();
+          }
+        }
+      }
+    }
+  }
+  EXPECT_GT(exact_total, 100u);  // not vacuous
+  // And in clutter it drops most pairings: what makes it worth having.
+  EXPECT_LT(focused_in_clutter, all_in_clutter / 2) << "all " << all_in_clutter << ", focused " << focused_in_clutter;
+}
+
 }  // namespace
 }  // namespace fingertrack

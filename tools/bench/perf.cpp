@@ -341,13 +341,62 @@ SegmentComparison compareSegmentation(FrameRing& ring, const PerfOptions& option
 // The full step on pairs.
 
 struct PairSamples {
-  std::vector<double> total, cpu, segment, candidates, match, filter, encode, matching, matching_prior;
+  std::vector<double> total, cpu, segment, candidates, match, filter, encode, matching, matching_prior,
+      matching_reference, matching_prior_reference;
   std::int64_t prior_same_chain = 0;
 };
 
 /// A blob within this many pixels of a predicted marker's reprojection may be that marker: the
 /// matcher's 3-D prior_gate (15 mm) at the rig's ≈ 1 m and f ≈ 1100 px is ≈ 16 px.
 constexpr double kPriorGatePx = 20.0;
+
+/// The host's own tail at the point where matching is timed: a chain of dependent
+/// multiply-adds (no memory, no data-dependent branches) calibrated to the matching's median and
+/// timed in the same clock right after it on every pair. What stretches its p99 beyond its p50
+/// is the machine (interrupts, the hypervisor taking the vCPU away unseen by the guest's CPU-time
+/// clock), not the code under test: the matching's p99 is read against it.
+class HostTailReference {
+ public:
+  /// Pairs whose matching time sets the target before the reference starts.
+  static constexpr int kCalibrationPairs = 63;
+
+  void time(double matching_us, std::vector<double>& samples) {
+    if (iterations_ == 0) {
+      calibration_us_[static_cast<std::size_t>(calibrated_++)] = matching_us;
+      if (calibrated_ == kCalibrationPairs) calibrate();
+      return;
+    }
+    const double start = threadCpuMicroseconds();
+    g_sink = static_cast<std::uint64_t>(run(iterations_));
+    samples.push_back(threadCpuMicroseconds() - start);
+  }
+
+ private:
+  static double run(std::int64_t iterations) {
+    double x = 1.0;
+    for (std::int64_t i = 0; i < iterations; ++i) x = x * 0.999999 + 1e-7;
+    return x;
+  }
+
+  void calibrate() {
+    const auto middle = calibration_us_.begin() + kCalibrationPairs / 2;
+    std::nth_element(calibration_us_.begin(), middle, calibration_us_.end());
+    // The loop's speed without interruptions: the fastest of a few timings of a long run.
+    constexpr std::int64_t kProbeIterations = 200000;
+    double fastest_us = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < 5; ++k) {
+      const double start = threadCpuMicroseconds();
+      g_sink = static_cast<std::uint64_t>(run(kProbeIterations));
+      fastest_us = std::min(fastest_us, threadCpuMicroseconds() - start);
+    }
+    iterations_ = std::max<std::int64_t>(
+        1, static_cast<std::int64_t>(*middle / fastest_us * static_cast<double>(kProbeIterations)));
+  }
+
+  std::array<double, kCalibrationPairs> calibration_us_{};
+  int calibrated_ = 0;
+  std::int64_t iterations_ = 0;
+};
 
 /// Times matching alone (candidates + chain) on a step's undistorted points, with and without
 /// the prediction, in thread CPU time: a few µs, which wall-clock preemption would swamp.
@@ -357,10 +406,15 @@ class MatchingTimer {
 
   void time(const Reconstruction& r, const std::optional<MarkerSet>& predicted, PairSamples& samples) {
     const double start = threadCpuMicroseconds();
-    findStereoCandidates(pair_, r.points[0], r.points[1], options_.reconstruction.epipolar, stereo_, candidates_);
+    // As the tracker searches when it has no prior: the pairings the matcher could place.
+    const CandidateFocus focus{glove_.link_lengths, options_.reconstruction.matcher.length_tolerance, {}, 0.0};
+    findStereoCandidates(pair_, r.points[0], r.points[1], options_.reconstruction.epipolar, focus, stereo_,
+                         candidates_);
     g_sink = static_cast<std::uint64_t>(
         matchChain(glove_, candidates_, options_.reconstruction.matcher, std::nullopt, matcher_).foundCount());
-    samples.matching.push_back(threadCpuMicroseconds() - start);
+    const double matching_us = threadCpuMicroseconds() - start;
+    samples.matching.push_back(matching_us);
+    reference_.time(matching_us, samples.matching_reference);
     if (!predicted) return;
     MarkerPrior prior;
     prior.positions = *predicted;
@@ -369,7 +423,9 @@ class MatchingTimer {
     findStereoCandidatesNearPrior(pair_, r.points[0], r.points[1], *predicted, kPriorGatePx,
                                   options_.reconstruction.epipolar, stereo_, candidates_);
     const ChainMatch chain = matchChain(glove_, candidates_, options_.reconstruction.matcher, prior, matcher_);
-    samples.matching_prior.push_back(threadCpuMicroseconds() - prior_start);
+    const double prior_us = threadCpuMicroseconds() - prior_start;
+    samples.matching_prior.push_back(prior_us);
+    prior_reference_.time(prior_us, samples.matching_prior_reference);
     bool same = chain.full() && r.chain.full();
     for (int k = 0; same && k < kMarkerCount; ++k) {
       same = chain.positions[static_cast<size_t>(k)] == r.chain.positions[static_cast<size_t>(k)];
@@ -385,6 +441,7 @@ class MatchingTimer {
   StereoScratch stereo_;
   MatcherScratch matcher_;
   std::vector<StereoCandidate> candidates_;
+  HostTailReference reference_, prior_reference_;
 };
 
 PairRun runPairs(FrameRing& ring, int width, int height, int spurious, const PerfOptions& options) {
@@ -489,6 +546,8 @@ PairRun runPairs(FrameRing& ring, int width, int height, int spurious, const Per
   run.one_core_cpu = spreadOf(one.cpu);
   run.matching = spreadOf(one.matching);
   run.matching_prior = spreadOf(one.matching_prior);
+  run.matching_reference = spreadOf(one.matching_reference);
+  run.matching_prior_reference = spreadOf(one.matching_prior_reference);
   run.prior_same_chain_fraction =
       one.matching_prior.empty() ? 0.0
                                  : static_cast<double>(one.prior_same_chain) / static_cast<double>(one.matching_prior.size());
@@ -617,6 +676,32 @@ double matchingP99(const PerfResult& r, int spurious, bool with_prior) {
   return with_prior ? run->matching_prior.p99_us : run->matching.p99_us;
 }
 
+double matchingReferenceP99(const PerfResult& r, int spurious, bool with_prior) {
+  const PairRun* run = clutterRun(r, spurious);
+  if (run == nullptr) return std::numeric_limits<double>::quiet_NaN();
+  return with_prior ? run->matching_prior_reference.p99_us : run->matching_reference.p99_us;
+}
+
+/// The matching's tail beside the host's, per clutter level: HostTailReference.
+std::string hostTailLine(const PerfResult& r) {
+  if (r.by_clutter.empty()) return "";
+  std::ostringstream out;
+  out << "Host tail at the same point of each pair (a register-only loop calibrated to the matching's median, "
+         "timed right after it in the same clock), matching p50 / p99 against the loop's p50 / p99, µs:";
+  for (const PairRun& run : r.by_clutter) {
+    out << (&run == &r.by_clutter.front() ? " " : "; ") << run.spurious_per_image << " spurious "
+        << number(run.matching.p50_us, 1) << " / " << number(run.matching.p99_us, 1) << " against "
+        << number(run.matching_reference.p50_us, 1) << " / " << number(run.matching_reference.p99_us, 1);
+  }
+  if (const PairRun* run = clutterRun(r, 50)) {
+    out << "; 50 spurious with the prior " << number(run->matching_prior.p50_us, 1) << " / "
+        << number(run->matching_prior.p99_us, 1) << " against " << number(run->matching_prior_reference.p50_us, 1)
+        << " / " << number(run->matching_prior_reference.p99_us, 1);
+  }
+  out << ". Where the two p99s are alike, the tail is the machine's, not the matcher's.";
+  return out.str();
+}
+
 std::string goalsLine(const PerfResult& r) {
   const PerfGoals g;
   const SegmentComparison& c = r.segmentation;
@@ -684,6 +769,10 @@ std::string jsonPair(const PairRun& r) {
       << ", \"matching_p50_us\": " << number(r.matching.p50_us, 2) << ", \"matching_p99_us\": " << number(r.matching.p99_us, 2)
       << ", \"matching_prior_p50_us\": " << number(r.matching_prior.p50_us, 2)
       << ", \"matching_prior_p99_us\": " << number(r.matching_prior.p99_us, 2)
+      << ", \"matching_reference_p50_us\": " << number(r.matching_reference.p50_us, 2)
+      << ", \"matching_reference_p99_us\": " << number(r.matching_reference.p99_us, 2)
+      << ", \"matching_prior_reference_p50_us\": " << number(r.matching_prior_reference.p50_us, 2)
+      << ", \"matching_prior_reference_p99_us\": " << number(r.matching_prior_reference.p99_us, 2)
       << ", \"prior_same_chain_fraction\": " << number(r.prior_same_chain_fraction, 4)
       << ", \"pairs_per_s\": " << number(r.pairs_per_s, 1) << "}";
   return out.str();
@@ -743,7 +832,9 @@ std::string perfTable(const PerfResult& r) {
       << plainTable(kPairHeader, pairRows(r.by_resolution.empty() ? std::vector<PairRun>{r.pair_640, r.pair}
                                                                    : r.by_resolution));
   if (!r.by_clutter.empty()) out << "\n" << plainTable(kPairHeader, pairRows(r.by_clutter));
-  out << "\n" << stagesLine(r.pair) << "\n\n" << goalsLine(r) << "\n";
+  out << "\n" << stagesLine(r.pair) << "\n\n";
+  if (!r.by_clutter.empty()) out << hostTailLine(r) << "\n\n";
+  out << goalsLine(r) << "\n";
   return out.str();
 }
 
@@ -804,6 +895,9 @@ std::string perfJson(const PerfResult& r, const std::string& machine) {
       << "  \"match50_p99_us\": " << number(matchingP99(r, 50, false), 2) << ",\n"
       << "  \"match50_prior_p99_us\": " << number(matchingP99(r, 50, true), 2) << ",\n"
       << "  \"match200_p99_us\": " << number(matchingP99(r, 200, false), 2) << ",\n"
+      << "  \"match50_reference_p99_us\": " << number(matchingReferenceP99(r, 50, false), 2) << ",\n"
+      << "  \"match50_prior_reference_p99_us\": " << number(matchingReferenceP99(r, 50, true), 2) << ",\n"
+      << "  \"match200_reference_p99_us\": " << number(matchingReferenceP99(r, 200, false), 2) << ",\n"
       << "  \"pair\": " << jsonPair(r.pair) << ",\n"
       << "  \"pair_640\": " << jsonPair(r.pair_640) << ",\n"
       << "  \"by_resolution\": " << list(r.by_resolution) << ",\n"
@@ -845,7 +939,9 @@ std::string perfMarkdown(const PerfResult& r) {
       << markdownTable(kPairHeader, pairRows(r.by_resolution.empty() ? std::vector<PairRun>{r.pair_640, r.pair}
                                                                       : r.by_resolution));
   if (!r.by_clutter.empty()) out << "\n" << markdownTable(kPairHeader, pairRows(r.by_clutter));
-  out << "\n" << stagesLine(r.pair) << "\n\n" << goalsLine(r) << "\n";
+  out << "\n" << stagesLine(r.pair) << "\n\n";
+  if (!r.by_clutter.empty()) out << hostTailLine(r) << "\n\n";
+  out << goalsLine(r) << "\n";
   return out.str();
 }
 

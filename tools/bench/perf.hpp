@@ -67,6 +67,10 @@ struct PairRun {
   /// the blobs by their reprojections before triangulation (findStereoCandidatesNearPrior).
   /// The prior figures cover the pairs with a prediction.
   Spread matching, matching_prior;
+  /// The host's tail at the same point: a register-only loop calibrated to the matching's
+  /// median, timed right after it on each pair (from the 64th measured pair on), same clock;
+  /// one for each of the two matchings.
+  Spread matching_reference, matching_prior_reference;
   /// Of those pairs: the prior-gated chain is the same full chain as the pipeline's.
   double prior_same_chain_fraction = 0.0;
   /// One core: pairs per second of the tracking thread's CPU time.

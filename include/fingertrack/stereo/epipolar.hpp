@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "fingertrack/camera/rig.hpp"
@@ -115,6 +116,32 @@ struct StereoScratch {
   std::vector<std::uint8_t> usable_a, usable_b;
   /// Predicted markers' pixels in cameras a and b.
   std::vector<Vec2> predicted_a, predicted_b;
+  /// With a CandidateFocus: the pairings inside the band before their exact triangulation.
+  struct Pending {
+    int blob_a = -1, blob_b = -1;
+    double epipolar_distance_px = 0.0;
+    Vec3 midpoint_world{0, 0, 0};
+    /// How far the exact point may lie from the midpoint (an upper bound), metres.
+    double reach = 0.0;
+  };
+  std::vector<Pending> pending;
+  std::vector<std::uint8_t> in_focus;
+  /// Pending pairings by midpoint x: (x, index into pending).
+  std::vector<std::pair<double, int>> by_x;
+};
+
+/// Where a stereo candidate must lie to be worth its exact triangulation: at about one of the
+/// glove's link lengths from another candidate, or near a predicted marker. The chain matcher
+/// only ever places such candidates (a chain's neighbours are link lengths apart, a lone marker
+/// is identified by the prior's gate), so the others can be dropped before the Gauss-Newton
+/// refinement that costs most of the candidate search in clutter.
+struct CandidateFocus {
+  std::span<const double> link_lengths;
+  /// MatcherOptions::length_tolerance, metres.
+  double length_tolerance = 0.0;
+  /// Predicted markers (may be empty) and MatcherOptions::prior_gate, metres.
+  std::span<const Vec3> predicted_world;
+  double prior_gate = 0.0;
 };
 
 /// All candidates between cameras a and b, appended to `out` after clearing it. Blob indices
@@ -136,6 +163,17 @@ void findStereoCandidates(const Rig& rig, CameraIndex a, CameraIndex b,
 void findStereoCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> points_a,
                           std::span<const ImagePoint> points_b, const EpipolarOptions& options,
                           StereoScratch& scratch, std::vector<StereoCandidate>& out);
+
+/// The candidates of findStereoCandidates that can be in focus. Each pairing is judged on its
+/// rays' midpoint, every tolerance widened by how far the exact point can lie from it (a bound
+/// from the rays' gap, depths and angle: the exact point reprojects no worse than a point of the
+/// gap; a pairing whose bound exceeds 1 cm is always kept), so every candidate whose exact point
+/// is in focus is kept. Kept candidates are those of findStereoCandidates, bit for bit, in the
+/// same order; only the others are never triangulated exactly.
+void findStereoCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> points_a,
+                          std::span<const ImagePoint> points_b, const EpipolarOptions& options,
+                          const CandidateFocus& focus, StereoScratch& scratch,
+                          std::vector<StereoCandidate>& out);
 
 /// The candidates of findStereoCandidates whose two blobs both lie within `gate_px` (pixels) of
 /// the reprojection of one of the predicted markers `predicted_world` in their camera; the
