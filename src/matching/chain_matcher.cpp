@@ -500,6 +500,11 @@ int ChainMatch::foundCount() const {
                                         [](int index) { return index >= 0; }));
 }
 
+CandidateFocus candidateFocus(const GloveModel& glove, const MatcherOptions& options,
+                              std::span<const Vec3> predicted_world) {
+  return CandidateFocus{glove.link_lengths, options.length_tolerance, predicted_world, options.prior_gate};
+}
+
 ChainMatch matchChain(const GloveModel& glove, std::span<const StereoCandidate> candidates,
                       const MatcherOptions& options, const std::optional<MarkerPrior>& prior,
                       MatcherScratch& scratch) {

@@ -124,11 +124,10 @@ void Reconstructor::processBlobs(const std::optional<MarkerPrior>& prior, Recons
       if (prior->valid[static_cast<size_t>(k)] && p.allFinite()) focus_predicted_[static_cast<size_t>(predicted_count++)] = p;
     }
   }
-  const CandidateFocus focus{glove_.link_lengths, options_.matcher.length_tolerance,
-                             std::span<const Vec3>(focus_predicted_.data(), static_cast<size_t>(predicted_count)),
-                             options_.matcher.prior_gate};
-  findStereoCandidates(stereo_pair_, out.points[0], out.points[1], options_.epipolar, focus,
-                       stereo_scratch_, out.candidates);
+  const std::span<const Vec3> predicted(focus_predicted_.data(), static_cast<size_t>(predicted_count));
+  findStereoCandidates(stereo_pair_, out.points[0], out.points[1], options_.epipolar,
+                       candidateFocus(glove_, options_.matcher, predicted), stereo_scratch_,
+                       out.candidates);
   out.candidates_near_prior = false;
   out.times.candidates_us = microsecondsSince(start) - near_prior_match_us;
   rematch(prior, out);

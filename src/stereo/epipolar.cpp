@@ -359,11 +359,17 @@ void markInFocus(const CandidateFocus& focus, StereoScratch& scratch) {
   if (count == 0) return;
   double longest_link = 0.0;
   for (const double length : focus.link_lengths) longest_link = std::max(longest_link, length);
+  // Pairings whose reach is too large to judge are in focus; the others go into the sweep.
   double largest_reach = 0.0;
+  scratch.by_x.clear();
   for (size_t k = 0; k < count; ++k) {
-    const double reach = scratch.pending[k].reach;
-    if (!(reach <= kLargestJudgedReach)) scratch.in_focus[k] = 1;
-    if (reach <= kLargestJudgedReach) largest_reach = std::max(largest_reach, reach);
+    const StereoScratch::Pending& p = scratch.pending[k];
+    if (p.reach <= kLargestJudgedReach) {
+      largest_reach = std::max(largest_reach, p.reach);
+      scratch.by_x.emplace_back(p.midpoint_world.x(), static_cast<int>(k));
+    } else {
+      scratch.in_focus[k] = 1;
+    }
   }
   const auto atALinkLength = [&](const StereoScratch::Pending& x, const StereoScratch::Pending& y) {
     const double distance = (x.midpoint_world - y.midpoint_world).norm();
@@ -374,12 +380,6 @@ void markInFocus(const CandidateFocus& focus, StereoScratch& scratch) {
   // Judged pairings among themselves: a sweep over x, which pairs farther apart than the
   // longest link (widened) never reach.
   const double window = longest_link + focus.length_tolerance + 2.0 * largest_reach;
-  scratch.by_x.clear();
-  for (size_t k = 0; k < count; ++k) {
-    if (scratch.pending[k].reach <= kLargestJudgedReach) {
-      scratch.by_x.emplace_back(scratch.pending[k].midpoint_world.x(), static_cast<int>(k));
-    }
-  }
   std::sort(scratch.by_x.begin(), scratch.by_x.end());
   const size_t judged = scratch.by_x.size();
   for (size_t first = 0; first < judged; ++first) {
@@ -392,7 +392,7 @@ void markInFocus(const CandidateFocus& focus, StereoScratch& scratch) {
   }
   // A pairing not judged (in focus itself) may be any judged one's link partner.
   for (size_t u = 0; u < count && judged < count; ++u) {
-    if (scratch.pending[u].reach <= kLargestJudgedReach) continue;
+    if (scratch.pending[u].reach <= kLargestJudgedReach) continue;  // judged in the sweep
     for (size_t k = 0; k < count; ++k) {
       if (k != u && atALinkLength(scratch.pending[k], scratch.pending[u])) scratch.in_focus[k] = 1;
     }

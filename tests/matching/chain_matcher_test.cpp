@@ -705,7 +705,7 @@ TEST(ChainMatcher, TheFocusedCandidateSearchGivesTheSameMatchAsEveryCandidate) {
         }
       }
       findStereoCandidates(geometry, points[0], points[1], EpipolarOptions{}, stereo_scratch, all);
-      const CandidateFocus focus{glove.link_lengths, options.length_tolerance, predicted, options.prior_gate};
+      const CandidateFocus focus = candidateFocus(glove, options, predicted);
       findStereoCandidates(geometry, points[0], points[1], EpipolarOptions{}, focus, stereo_scratch, focused);
       const ChainMatch from_all = matchChain(glove, all, options, prior, scratch_all);
       const ChainMatch from_focused = matchChain(glove, focused, options, prior, scratch_focused);

@@ -407,9 +407,8 @@ class MatchingTimer {
   void time(const Reconstruction& r, const std::optional<MarkerSet>& predicted, PairSamples& samples) {
     const double start = threadCpuMicroseconds();
     // As the tracker searches when it has no prior: the pairings the matcher could place.
-    const CandidateFocus focus{glove_.link_lengths, options_.reconstruction.matcher.length_tolerance, {}, 0.0};
-    findStereoCandidates(pair_, r.points[0], r.points[1], options_.reconstruction.epipolar, focus, stereo_,
-                         candidates_);
+    findStereoCandidates(pair_, r.points[0], r.points[1], options_.reconstruction.epipolar,
+                         candidateFocus(glove_, options_.reconstruction.matcher), stereo_, candidates_);
     g_sink = static_cast<std::uint64_t>(
         matchChain(glove_, candidates_, options_.reconstruction.matcher, std::nullopt, matcher_).foundCount());
     const double matching_us = threadCpuMicroseconds() - start;
@@ -670,16 +669,18 @@ const PairRun* clutterRun(const PerfResult& r, int spurious) {
   return nullptr;
 }
 
-double matchingP99(const PerfResult& r, int spurious, bool with_prior) {
+/// The p99 of one of the clutter run's spreads (matching, matching_prior, their references).
+double clutterP99(const PerfResult& r, int spurious, Spread PairRun::*spread) {
   const PairRun* run = clutterRun(r, spurious);
-  if (run == nullptr) return std::numeric_limits<double>::quiet_NaN();
-  return with_prior ? run->matching_prior.p99_us : run->matching.p99_us;
+  return run == nullptr ? std::numeric_limits<double>::quiet_NaN() : (run->*spread).p99_us;
+}
+
+double matchingP99(const PerfResult& r, int spurious, bool with_prior) {
+  return clutterP99(r, spurious, with_prior ? &PairRun::matching_prior : &PairRun::matching);
 }
 
 double matchingReferenceP99(const PerfResult& r, int spurious, bool with_prior) {
-  const PairRun* run = clutterRun(r, spurious);
-  if (run == nullptr) return std::numeric_limits<double>::quiet_NaN();
-  return with_prior ? run->matching_prior_reference.p99_us : run->matching_reference.p99_us;
+  return clutterP99(r, spurious, with_prior ? &PairRun::matching_prior_reference : &PairRun::matching_reference);
 }
 
 /// The matching's tail beside the host's, per clutter level: HostTailReference.
@@ -727,6 +728,13 @@ std::string goalsLine(const PerfResult& r) {
   }
   out << ".";
   return out.str();
+}
+
+/// What the table and the Markdown both end with: the stages, the host's tail, the goals.
+std::string closingLines(const PerfResult& r) {
+  std::string text = stagesLine(r.pair) + "\n\n";
+  if (!r.by_clutter.empty()) text += hostTailLine(r) + "\n\n";
+  return text + goalsLine(r) + "\n";
 }
 
 std::string plainTable(const std::vector<std::string>& header, const std::vector<Row>& rows) {
@@ -832,9 +840,7 @@ std::string perfTable(const PerfResult& r) {
       << plainTable(kPairHeader, pairRows(r.by_resolution.empty() ? std::vector<PairRun>{r.pair_640, r.pair}
                                                                    : r.by_resolution));
   if (!r.by_clutter.empty()) out << "\n" << plainTable(kPairHeader, pairRows(r.by_clutter));
-  out << "\n" << stagesLine(r.pair) << "\n\n";
-  if (!r.by_clutter.empty()) out << hostTailLine(r) << "\n\n";
-  out << goalsLine(r) << "\n";
+  out << "\n" << closingLines(r);
   return out.str();
 }
 
@@ -939,9 +945,7 @@ std::string perfMarkdown(const PerfResult& r) {
       << markdownTable(kPairHeader, pairRows(r.by_resolution.empty() ? std::vector<PairRun>{r.pair_640, r.pair}
                                                                       : r.by_resolution));
   if (!r.by_clutter.empty()) out << "\n" << markdownTable(kPairHeader, pairRows(r.by_clutter));
-  out << "\n" << stagesLine(r.pair) << "\n\n";
-  if (!r.by_clutter.empty()) out << hostTailLine(r) << "\n\n";
-  out << goalsLine(r) << "\n";
+  out << "\n" << closingLines(r);
   return out.str();
 }
 

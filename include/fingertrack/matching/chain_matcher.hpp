@@ -102,4 +102,10 @@ ChainMatch matchChain(const GloveModel& glove, std::span<const StereoCandidate> 
                       const MatcherOptions& options, const std::optional<MarkerPrior>& prior,
                       MatcherScratch& scratch);
 
+/// The candidates matchChain could place, as the stereo search's focus: a link length of
+/// `glove` (± options.length_tolerance) from another, or within options.prior_gate of one of
+/// `predicted_world`. The spans point into `glove` and `predicted_world`, which must outlive it.
+CandidateFocus candidateFocus(const GloveModel& glove, const MatcherOptions& options,
+                              std::span<const Vec3> predicted_world = {});
+
 }  // namespace fingertrack
