@@ -655,14 +655,25 @@ constexpr int kReplugAbsentMs = 200;
 // The first reconnect may still grow buffers that are reused later (log formatting, the
 // pairer's and the pool's frames of a fresh size): the comparison starts at the second.
 constexpr int kFootprintBaseline = 2;
-/// Resident memory allowed to grow from the baseline to the last reconnect: allocator slack,
-/// far below what one leaked set of buffers (4 × 19 kB) per cycle would add over 18 cycles.
-constexpr long kRssSlackKib = 256;
+/// Resident memory allowed to grow from the baseline to the last reconnect with the allocator
+/// caches off (withoutAllocatorCaches): measured 0 KiB for GigE and 24 KiB for V4L2 over the 18
+/// cycles, far below what one leaked set of V4L2 buffers (4 × 19 kB) or one leaked GigE stream
+/// (16 buffers of 77 kB) per cycle would add.
+constexpr long kRssSlackKib = 128;
+
+/// The environment a leak test runs the daemon in: allocator caches that grow to a bound of
+/// their own at a cycle of their own choosing are off, so that resident memory grows only with
+/// what the program keeps. glibc opens a malloc arena per thread up to 8 x cores (measured: the
+/// 2nd or the 3rd GigE reconnect adds 64-228 KiB, docs/reliability.md); GLib 2.74's slice
+/// allocator keeps freed GObject chunks in magazines for reuse.
+void withoutAllocatorCaches(std::map<std::string, std::string>& env) {
+  env["MALLOC_ARENA_MAX"] = "1";
+  env["G_SLICE"] = "always-malloc";
+}
 
 /// Every reconnect from kFootprintBaseline on holds as many descriptors as that one and at most
-/// `rss_slack_kib` more resident memory. Prints reconnect 1, the baseline and the last.
-void expectNoLeakAcrossReconnects(const char* what, const std::vector<ProcessFootprint>& at_reconnect,
-                                  long rss_slack_kib) {
+/// kRssSlackKib more resident memory. Prints reconnect 1, the baseline and the last.
+void expectNoLeakAcrossReconnects(const char* what, const std::vector<ProcessFootprint>& at_reconnect) {
   ASSERT_GE(at_reconnect.size(), static_cast<std::size_t>(kFootprintBaseline));
   const ProcessFootprint& base = at_reconnect[kFootprintBaseline - 1];
   std::printf("%s: at reconnect 1/%d/%zu: %d/%d/%d fds, %ld/%ld/%ld KiB RSS\n", what, kFootprintBaseline,
@@ -673,7 +684,7 @@ void expectNoLeakAcrossReconnects(const char* what, const std::vector<ProcessFoo
     const ProcessFootprint& now = at_reconnect[k - 1];
     EXPECT_GT(now.fds, 0);
     EXPECT_EQ(now.fds, base.fds) << "descriptors leak across reconnects";
-    EXPECT_LE(now.rss_kib, base.rss_kib + rss_slack_kib) << "memory grows across reconnects";
+    EXPECT_LE(now.rss_kib, base.rss_kib + kRssSlackKib) << "memory grows across reconnects";
   }
 }
 
@@ -682,6 +693,7 @@ TEST_F(V4l2Daemon, ReconnectsADeviceThatComesBack20TimesWithoutLeaks) {
   // A free-running device that comes back exposes at a phase of its own, mostly beyond the
   // pairing tolerance of the other's frames; a rig pairs because its cameras share a trigger.
   env["FTMODEL_SHARED_TRIGGER"] = "1";
+  withoutAllocatorCaches(env);
   env["FTMODEL_REPLUG"] = "0:" + std::to_string(kReplugFrames) + ":" + std::to_string(kReplugAbsentMs) +
                           ":" + std::to_string(kReplugCycles);
   Child daemon(daemonCommand(kV4l2Source, calibration_, config_, dir_ / "out.lcmlog", 0.0), dir_ / "daemon.log", env);
@@ -705,7 +717,7 @@ TEST_F(V4l2Daemon, ReconnectsADeviceThatComesBack20TimesWithoutLeaks) {
   EXPECT_EQ(log.find("camera 1 (v4l2:/dev/video-ftmodel1): device lost"), std::string::npos) << log;
 
   std::printf("v4l2 reconnect: %.2f s per cycle\n", cycle_s);
-  expectNoLeakAcrossReconnects("v4l2 reconnect", at_reconnect, kRssSlackKib);
+  expectNoLeakAcrossReconnects("v4l2 reconnect", at_reconnect);
 
   const Output out = readOutput(dir_ / "out.lcmlog");
   expectReconnectedRun(out, 0, kReplugCycles, kModelRateHz, 0.1);
@@ -736,13 +748,6 @@ TEST_F(V4l2Daemon, ReconnectsADeviceThatComesBack20TimesWithoutLeaks) {
 constexpr int kAravisCycles = 20;
 constexpr const char* kAravisProbeSettings =
     "    probe_after_ms: 400\n    probe_timeout_ms: 100\n    probe_attempts: 3\n";
-/// Resident memory allowed to grow from the 2nd reconnect to the 20th, as for V4L2. Measured
-/// (docs/reliability.md): +376 KiB from the 1st reconnect to the 2nd, then 0-76 KiB in all:
-/// glibc's malloc arenas for the threads each open starts (Aravis's stream and heartbeat
-/// threads; flat from the 1st with MALLOC_ARENA_MAX=1) and GLib's slice allocator, which keeps
-/// freed GObject chunks for reuse. One leaked stream (16 buffers of 77 kB) per cycle would add
-/// 1.2 MiB, one leaked camera its GenICam document.
-constexpr long kAravisRssSlackKib = 256;
 
 int countText(const fs::path& file, const std::string& text) {
   const std::string content = readText(file);
@@ -753,7 +758,9 @@ int countText(const fs::path& file, const std::string& text) {
 
 TEST_F(AravisDaemon, ReconnectsACameraKilledAndRestartedOnItsAddress20TimesWithoutLeaks) {
   config_ = writeFreeRunConfig("", kAravisProbeSettings);
-  Child daemon(command(0.0), dir_ / "daemon.log");
+  std::map<std::string, std::string> env;
+  withoutAllocatorCaches(env);
+  Child daemon(command(0.0), dir_ / "daemon.log", env);
   ASSERT_TRUE(waitForText(dir_ / "daemon.log", "source aravis:", std::chrono::seconds(20)))
       << readText(dir_ / "daemon.log");
   std::this_thread::sleep_for(std::chrono::seconds(2));
@@ -791,7 +798,7 @@ TEST_F(AravisDaemon, ReconnectsACameraKilledAndRestartedOnItsAddress20TimesWitho
   std::printf("aravis reconnect: mean %.2f s from the kill to the loss, %.2f s to the reconnect\n",
               loss_total_s / kAravisCycles, cycle_total_s / kAravisCycles);
   // Aravis's threads and sockets of each camera come and go with it.
-  expectNoLeakAcrossReconnects("aravis reconnect", at_reconnect, kAravisRssSlackKib);
+  expectNoLeakAcrossReconnects("aravis reconnect", at_reconnect);
 
   const Output out = readOutput(dir_ / "out.lcmlog");
   expectReconnectedRun(out, 1, kAravisCycles, kFakeRateHz, 0.25);
