@@ -513,20 +513,23 @@ ChainMatch matchChain(const GloveModel& glove, std::span<const StereoCandidate> 
     scratch.usable[i] = candidates[i].p_world.allFinite() &&
                         std::isfinite(candidates[i].reprojection_rms_px);
   }
-  buildNeighbourGraph(glove, candidates, options, scratch);
-
   const bool has_prior = usablePrior(prior);
   MarkerPrior gating_prior;
+  bool every_marker_gated = has_prior;
   if (has_prior) {
     gating_prior = *prior;
     for (int marker = 0; marker < kMarkerCount; ++marker) {
       bool& valid = gating_prior.valid[static_cast<size_t>(marker)];
       valid = valid && gating_prior.positions[static_cast<size_t>(marker)].allFinite();
+      every_marker_gated = every_marker_gated && valid;
     }
     gateByPrior(candidates, gating_prior, options, scratch);
   } else {
     for (std::vector<int>& gated : scratch.gated) gated.clear();
   }
+  // The search takes a gated marker's candidates from its gate and an ungated one's from the
+  // link neighbours of the marker before it: with every marker gated, the graph goes unused.
+  if (!every_marker_gated) buildNeighbourGraph(glove, candidates, options, scratch);
 
   ChainSearch search(glove, candidates, options, has_prior ? &gating_prior : nullptr, scratch);
   constexpr std::array<std::array<bool, kMarkerCount>, 2> kTriplePatterns{
