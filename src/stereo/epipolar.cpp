@@ -239,24 +239,11 @@ bool rayMidpoint(const StereoPairGeometry& pair, const ImagePoint& point_a,
   return p_cama.allFinite();
 }
 
-/// triangulateTwoView; when `depth_a`/`depth_b` limits are given, pairs whose ray midpoint is
-/// far outside them are dropped before any refinement (the caller re-checks the final point).
-std::optional<Vec3> triangulatePair(const StereoPairGeometry& pair, const ImagePoint& point_a,
-                                    const ImagePoint& point_b, double lowest_depth,
-                                    double highest_depth, double* reprojection_rms_px) {
-  if (!pair.valid || !point_a.normalized.allFinite() || !point_a.pixel.allFinite() ||
-      !point_b.normalized.allFinite() || !point_b.pixel.allFinite()) {
-    return std::nullopt;
-  }
-  Vec3 p_cama;
-  double depth_a = 0.0;
-  double depth_b = 0.0;
-  if (!rayMidpoint(pair, point_a, point_b, p_cama, depth_a, depth_b)) return std::nullopt;
-  if (!(depth_a >= lowest_depth && depth_a <= highest_depth && depth_b >= lowest_depth &&
-        depth_b <= highest_depth)) {
-    return std::nullopt;
-  }
-
+/// Gauss-Newton refinement of a pairing from its rays' midpoint `p_cama` (camera a's frame),
+/// the second half of triangulatePair; the point in the world frame.
+std::optional<Vec3> refineFromMidpoint(const StereoPairGeometry& pair, const ImagePoint& point_a,
+                                       const ImagePoint& point_b, Vec3 p_cama,
+                                       double* reprojection_rms_px) {
   Mat3 normal_matrix;
   Vec3 gradient;
   double squared_residual_sum = 0.0;
@@ -282,6 +269,26 @@ std::optional<Vec3> triangulatePair(const StereoPairGeometry& pair, const ImageP
   if (!p_world.allFinite() || !std::isfinite(squared_residual_sum)) return std::nullopt;
   if (reprojection_rms_px != nullptr) *reprojection_rms_px = std::sqrt(0.5 * squared_residual_sum);
   return p_world;
+}
+
+/// triangulateTwoView; when `depth_a`/`depth_b` limits are given, pairs whose ray midpoint is
+/// far outside them are dropped before any refinement (the caller re-checks the final point).
+std::optional<Vec3> triangulatePair(const StereoPairGeometry& pair, const ImagePoint& point_a,
+                                    const ImagePoint& point_b, double lowest_depth,
+                                    double highest_depth, double* reprojection_rms_px) {
+  if (!pair.valid || !point_a.normalized.allFinite() || !point_a.pixel.allFinite() ||
+      !point_b.normalized.allFinite() || !point_b.pixel.allFinite()) {
+    return std::nullopt;
+  }
+  Vec3 p_cama;
+  double depth_a = 0.0;
+  double depth_b = 0.0;
+  if (!rayMidpoint(pair, point_a, point_b, p_cama, depth_a, depth_b)) return std::nullopt;
+  if (!(depth_a >= lowest_depth && depth_a <= highest_depth && depth_b >= lowest_depth &&
+        depth_b <= highest_depth)) {
+    return std::nullopt;
+  }
+  return refineFromMidpoint(pair, point_a, point_b, p_cama, reprojection_rms_px);
 }
 
 /// The midpoint's depth may differ from the refined point's; pairs are dropped early only when
@@ -471,7 +478,12 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
     }
     scratch.first_bucket[j] = first;
     scratch.bucket_span[j] = span;
-    for (int k = 0, bucket = first; k < span; ++k, bucket = bucket + 1 == buckets ? 0 : bucket + 1) {
+  }
+  // Counted after the loop above, whose points are independent of each other (their square
+  // roots and divisions overlap), not inside it.
+  for (size_t j = 0; j < count_b; ++j) {
+    for (int k = 0, bucket = scratch.first_bucket[j]; k < scratch.bucket_span[j];
+         ++k, bucket = bucket + 1 == buckets ? 0 : bucket + 1) {
       ++scratch.bucket_start[static_cast<size_t>(bucket) + 1];
     }
   }
@@ -496,10 +508,9 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
 
   const double lowest_depth = options.min_depth / kEarlyDepthFactor;
   const double highest_depth = options.max_depth * kEarlyDepthFactor;
-  const auto triangulateInto = [&](size_t i, size_t j, double distance_px) {
-    double rms_px = 0.0;
-    const std::optional<Vec3> p_world =
-        triangulatePair(pair, points_a[i], points_b[j], lowest_depth, highest_depth, &rms_px);
+  // A refined point is a candidate when it reprojects within max_reprojection_px and lies in
+  // the depth range of both cameras.
+  const auto keep = [&](size_t i, size_t j, double distance_px, const std::optional<Vec3>& p_world, double rms_px) {
     if (!p_world || !(rms_px <= options.max_reprojection_px)) return;
     if (!depth_allowed(cameraDepth(pair.T_cama_world, *p_world)) ||
         !depth_allowed(cameraDepth(pair.T_camb_world, *p_world))) {
@@ -508,18 +519,25 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
     out.push_back({pair.camera_a, pair.camera_b, static_cast<int>(i), static_cast<int>(j),
                    *p_world, distance_px, rms_px});
   };
+  const auto triangulateInto = [&](size_t i, size_t j, double distance_px) {
+    double rms_px = 0.0;
+    const std::optional<Vec3> p_world =
+        triangulatePair(pair, points_a[i], points_b[j], lowest_depth, highest_depth, &rms_px);
+    keep(i, j, distance_px, p_world, rms_px);
+  };
   // In focus mode a pairing waits for markInFocus; triangulatePair's own early depth test
   // drops the same pairings here, before they are judged.
   const auto holdBack = [&](size_t i, size_t j, double distance_px) {
     Vec3 p_cama;
     double depth_a = 0.0, depth_b = 0.0, reach = 0.0;
-    if (!points_a[i].normalized.allFinite() || !points_b[j].normalized.allFinite() ||
+    if (!points_a[i].normalized.allFinite() || !points_a[i].pixel.allFinite() ||
+        !points_b[j].normalized.allFinite() || !points_b[j].pixel.allFinite() ||
         !rayMidpoint(pair, points_a[i], points_b[j], p_cama, depth_a, depth_b, &reach) ||
         !(depth_a >= lowest_depth && depth_a <= highest_depth && depth_b >= lowest_depth &&
           depth_b <= highest_depth)) {
       return;
     }
-    scratch.pending.push_back({static_cast<int>(i), static_cast<int>(j), distance_px,
+    scratch.pending.push_back({static_cast<int>(i), static_cast<int>(j), distance_px, p_cama,
                                pair.T_world_cama * p_cama, reach + kFocusReachMargin});
   };
   scratch.pending.clear();
@@ -559,7 +577,13 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
   for (size_t k = 0; k < scratch.pending.size(); ++k) {
     if (scratch.in_focus[k] == 0) continue;
     const StereoScratch::Pending& p = scratch.pending[k];
-    triangulateInto(static_cast<size_t>(p.blob_a), static_cast<size_t>(p.blob_b), p.epipolar_distance_px);
+    const auto i = static_cast<size_t>(p.blob_a);
+    const auto j = static_cast<size_t>(p.blob_b);
+    double rms_px = 0.0;
+    // From the midpoint holdBack kept (it passed the same early depth test triangulatePair
+    // applies): the same point as triangulateInto, bit for bit.
+    const std::optional<Vec3> p_world = refineFromMidpoint(pair, points_a[i], points_b[j], p.midpoint_cama, &rms_px);
+    keep(i, j, p.epipolar_distance_px, p_world, rms_px);
   }
 }
 

@@ -120,6 +120,8 @@ struct StereoScratch {
   struct Pending {
     int blob_a = -1, blob_b = -1;
     double epipolar_distance_px = 0.0;
+    /// The rays' midpoint in camera a's frame (where the refinement starts) and in the world.
+    Vec3 midpoint_cama{0, 0, 0};
     Vec3 midpoint_world{0, 0, 0};
     /// How far the exact point may lie from the midpoint (an upper bound), metres.
     double reach = 0.0;
