@@ -117,14 +117,15 @@ void Reconstructor::processBlobs(const std::optional<MarkerPrior>& prior, Recons
   // No usable prior, or no full chain among the blobs near it: every pairing the matcher could
   // place, with or without the prior (a rematch without it is the tracker's recovery): those at
   // a link length from another and those near a predicted marker.
+  MarkerSet focus_predicted{};
   int predicted_count = 0;
   if (prior) {
     for (int k = 0; k < kMarkerCount; ++k) {
       const Vec3& p = prior->positions[static_cast<size_t>(k)];
-      if (prior->valid[static_cast<size_t>(k)] && p.allFinite()) focus_predicted_[static_cast<size_t>(predicted_count++)] = p;
+      if (prior->valid[static_cast<size_t>(k)] && p.allFinite()) focus_predicted[static_cast<size_t>(predicted_count++)] = p;
     }
   }
-  const std::span<const Vec3> predicted(focus_predicted_.data(), static_cast<size_t>(predicted_count));
+  const std::span<const Vec3> predicted(focus_predicted.data(), static_cast<size_t>(predicted_count));
   findStereoCandidates(stereo_pair_, out.points[0], out.points[1], options_.epipolar,
                        candidateFocus(glove_, options_.matcher, predicted), stereo_scratch_,
                        out.candidates);

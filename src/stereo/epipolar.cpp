@@ -239,8 +239,8 @@ bool rayMidpoint(const StereoPairGeometry& pair, const ImagePoint& point_a,
   return p_cama.allFinite();
 }
 
-/// Gauss-Newton refinement of a pairing from its rays' midpoint `p_cama` (camera a's frame),
-/// the second half of triangulatePair; the point in the world frame.
+/// Gauss-Newton refinement of a pairing from its rays' midpoint `p_cama` (camera a's frame);
+/// the point in the world frame.
 std::optional<Vec3> refineFromMidpoint(const StereoPairGeometry& pair, const ImagePoint& point_a,
                                        const ImagePoint& point_b, Vec3 p_cama,
                                        double* reprojection_rms_px) {
@@ -271,11 +271,11 @@ std::optional<Vec3> refineFromMidpoint(const StereoPairGeometry& pair, const Ima
   return p_world;
 }
 
-/// triangulateTwoView; when `depth_a`/`depth_b` limits are given, pairs whose ray midpoint is
-/// far outside them are dropped before any refinement (the caller re-checks the final point).
-std::optional<Vec3> triangulatePair(const StereoPairGeometry& pair, const ImagePoint& point_a,
+/// The rays' midpoint (camera a's frame) of a pairing of finite points whose depths along both
+/// rays lie in [lowest_depth, highest_depth]; with rayMidpoint's `reach` when asked for.
+std::optional<Vec3> midpointInDepth(const StereoPairGeometry& pair, const ImagePoint& point_a,
                                     const ImagePoint& point_b, double lowest_depth,
-                                    double highest_depth, double* reprojection_rms_px) {
+                                    double highest_depth, double* reach = nullptr) {
   if (!pair.valid || !point_a.normalized.allFinite() || !point_a.pixel.allFinite() ||
       !point_b.normalized.allFinite() || !point_b.pixel.allFinite()) {
     return std::nullopt;
@@ -283,12 +283,22 @@ std::optional<Vec3> triangulatePair(const StereoPairGeometry& pair, const ImageP
   Vec3 p_cama;
   double depth_a = 0.0;
   double depth_b = 0.0;
-  if (!rayMidpoint(pair, point_a, point_b, p_cama, depth_a, depth_b)) return std::nullopt;
+  if (!rayMidpoint(pair, point_a, point_b, p_cama, depth_a, depth_b, reach)) return std::nullopt;
   if (!(depth_a >= lowest_depth && depth_a <= highest_depth && depth_b >= lowest_depth &&
         depth_b <= highest_depth)) {
     return std::nullopt;
   }
-  return refineFromMidpoint(pair, point_a, point_b, p_cama, reprojection_rms_px);
+  return p_cama;
+}
+
+/// triangulateTwoView; when `depth_a`/`depth_b` limits are given, pairs whose ray midpoint is
+/// far outside them are dropped before any refinement (the caller re-checks the final point).
+std::optional<Vec3> triangulatePair(const StereoPairGeometry& pair, const ImagePoint& point_a,
+                                    const ImagePoint& point_b, double lowest_depth,
+                                    double highest_depth, double* reprojection_rms_px) {
+  const std::optional<Vec3> p_cama = midpointInDepth(pair, point_a, point_b, lowest_depth, highest_depth);
+  if (!p_cama) return std::nullopt;
+  return refineFromMidpoint(pair, point_a, point_b, *p_cama, reprojection_rms_px);
 }
 
 /// The midpoint's depth may differ from the refined point's; pairs are dropped early only when
@@ -528,17 +538,12 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
   // In focus mode a pairing waits for markInFocus; triangulatePair's own early depth test
   // drops the same pairings here, before they are judged.
   const auto holdBack = [&](size_t i, size_t j, double distance_px) {
-    Vec3 p_cama;
-    double depth_a = 0.0, depth_b = 0.0, reach = 0.0;
-    if (!points_a[i].normalized.allFinite() || !points_a[i].pixel.allFinite() ||
-        !points_b[j].normalized.allFinite() || !points_b[j].pixel.allFinite() ||
-        !rayMidpoint(pair, points_a[i], points_b[j], p_cama, depth_a, depth_b, &reach) ||
-        !(depth_a >= lowest_depth && depth_a <= highest_depth && depth_b >= lowest_depth &&
-          depth_b <= highest_depth)) {
-      return;
-    }
-    scratch.pending.push_back({static_cast<int>(i), static_cast<int>(j), distance_px, p_cama,
-                               pair.T_world_cama * p_cama, reach + kFocusReachMargin});
+    double reach = 0.0;
+    const std::optional<Vec3> p_cama =
+        midpointInDepth(pair, points_a[i], points_b[j], lowest_depth, highest_depth, &reach);
+    if (!p_cama) return;
+    scratch.pending.push_back({static_cast<int>(i), static_cast<int>(j), distance_px, *p_cama,
+                               pair.T_world_cama * *p_cama, reach + kFocusReachMargin});
   };
   scratch.pending.clear();
   Vec3 line;
@@ -580,8 +585,8 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
     const auto i = static_cast<size_t>(p.blob_a);
     const auto j = static_cast<size_t>(p.blob_b);
     double rms_px = 0.0;
-    // From the midpoint holdBack kept (it passed the same early depth test triangulatePair
-    // applies): the same point as triangulateInto, bit for bit.
+    // From the midpoint holdBack kept (midpointInDepth, as in triangulatePair): the same point
+    // as triangulateInto, bit for bit.
     const std::optional<Vec3> p_world = refineFromMidpoint(pair, points_a[i], points_b[j], p.midpoint_cama, &rms_px);
     keep(i, j, p.epipolar_distance_px, p_world, rms_px);
   }

@@ -689,15 +689,17 @@ std::string hostTailLine(const PerfResult& r) {
   std::ostringstream out;
   out << "Host tail at the same point of each pair (a register-only loop calibrated to the matching's median, "
          "timed right after it in the same clock), matching p50 / p99 against the loop's p50 / p99, µs:";
+  const auto against = [&](const Spread& matching, const Spread& reference) {
+    out << number(matching.p50_us, 1) << " / " << number(matching.p99_us, 1) << " against "
+        << number(reference.p50_us, 1) << " / " << number(reference.p99_us, 1);
+  };
   for (const PairRun& run : r.by_clutter) {
-    out << (&run == &r.by_clutter.front() ? " " : "; ") << run.spurious_per_image << " spurious "
-        << number(run.matching.p50_us, 1) << " / " << number(run.matching.p99_us, 1) << " against "
-        << number(run.matching_reference.p50_us, 1) << " / " << number(run.matching_reference.p99_us, 1);
+    out << (&run == &r.by_clutter.front() ? " " : "; ") << run.spurious_per_image << " spurious ";
+    against(run.matching, run.matching_reference);
   }
   if (const PairRun* run = clutterRun(r, 50)) {
-    out << "; 50 spurious with the prior " << number(run->matching_prior.p50_us, 1) << " / "
-        << number(run->matching_prior.p99_us, 1) << " against " << number(run->matching_prior_reference.p50_us, 1)
-        << " / " << number(run->matching_prior_reference.p99_us, 1);
+    out << "; 50 spurious with the prior ";
+    against(run->matching_prior, run->matching_prior_reference);
   }
   out << ". Where the two p99s are alike, the tail is the machine's, not the matcher's.";
   return out.str();

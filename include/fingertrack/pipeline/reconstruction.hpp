@@ -102,8 +102,6 @@ class Reconstructor {
   Rig rig_;
   /// Cameras 0 and 1 (poses inverted, epipolar basis), built once instead of per frame.
   StereoPairGeometry stereo_pair_;
-  /// The prior's valid markers, for the candidate search's focus.
-  MarkerSet focus_predicted_{};
   GloveModel glove_;
   /// The search among the blobs near the prior; false when it found no full chain.
   bool matchNearPrior(const MarkerPrior& prior, const EpipolarOptions& epipolar,
