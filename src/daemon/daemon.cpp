@@ -98,6 +98,9 @@ struct Daemon::Impl {
   double fps = 0.0;
   std::mutex lost_mutex;
   std::vector<bool> camera_lost;
+  /// A loss not yet seen by updateCameraHealth: a camera reopened within one status period is
+  /// still reported lost once, so that no loss is missing from the status messages.
+  std::vector<bool> camera_loss_unreported;
   bool camera_state_changed = false;
   /// Since when every camera is lost at once (0: not all are); guarded by lost_mutex.
   TimeNs all_lost_since_ns = 0;
@@ -183,6 +186,7 @@ struct Daemon::Impl {
       if (config.mask_learn_s > 0) startMaskLearning();
     }
     camera_lost.assign(static_cast<std::size_t>(rig.cameraCount()), false);
+    camera_loss_unreported.assign(static_cast<std::size_t>(rig.cameraCount()), false);
     if (source) camera_health.assign(static_cast<std::size_t>(source->cameraCount()), CameraHealth{});
     no_blobs.assign(static_cast<std::size_t>(rig.cameraCount()), {});
   }
@@ -345,9 +349,10 @@ struct Daemon::Impl {
     for (std::size_t c = 0; c < camera_health.size(); ++c) {
       const TimeNs last = last_frame_ns[c].load();
       const TimeNs age = std::max<TimeNs>(0, now - (last != 0 ? last : clock_start_ns));
-      const CameraState state = camera_lost[c]       ? CameraState::kLost
-                                : age > stallAfterNs(c) ? CameraState::kStalled
-                                                        : CameraState::kStreaming;
+      const CameraState state = camera_lost[c] || camera_loss_unreported[c] ? CameraState::kLost
+                                : age > stallAfterNs(c)                      ? CameraState::kStalled
+                                                                             : CameraState::kStreaming;
+      camera_loss_unreported[c] = false;
       if (state != camera_health[c].state) {
         changed = true;
         const std::string& name = camera_names[c];
@@ -577,6 +582,7 @@ struct Daemon::Impl {
   void setLost(CameraIndex camera, bool lost) noexcept {
     std::lock_guard lock(lost_mutex);
     camera_lost[static_cast<std::size_t>(camera)] = lost;
+    if (lost) camera_loss_unreported[static_cast<std::size_t>(camera)] = true;
     camera_state_changed = true;
     const bool all = std::all_of(camera_lost.begin(), camera_lost.end(), [](bool l) { return l; });
     if (!all)
