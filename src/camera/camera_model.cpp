@@ -26,21 +26,9 @@ Mat3 CameraIntrinsics::K() const {
 }
 
 Vec2 CameraModel::distort(const Vec2& n, Mat2* jacobian) const {
-  const auto& [k1, k2, p1, p2, k3] = in_.distortion;
-  const double x = n.x(), y = n.y();
-  const double r2 = x * x + y * y;
-  const double radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-  const Vec2 d(x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
-               y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y);
-  if (jacobian) {
-    // d radial / d r2, so that d radial / dx = 2x · dradial.
-    const double dradial = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2);
-    (*jacobian)(0, 0) = radial + 2.0 * x * x * dradial + 2.0 * p1 * y + 6.0 * p2 * x;
-    (*jacobian)(0, 1) = 2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y;
-    (*jacobian)(1, 0) = 2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y;
-    (*jacobian)(1, 1) = radial + 2.0 * y * y * dradial + 6.0 * p1 * y + 2.0 * p2 * x;
-  }
-  return d;
+  const DistortionAt<double> d = distortionAt(in_.distortion, n.x(), n.y());
+  if (jacobian) *jacobian << d.d_x_d_x, d.d_x_d_y, d.d_y_d_x, d.d_y_d_y;
+  return Vec2(d.x, d.y);
 }
 
 Vec2 CameraModel::undistort(const Vec2& distorted) const {

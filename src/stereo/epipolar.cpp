@@ -5,6 +5,10 @@
 #include <cmath>
 #include <limits>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <Eigen/Eigenvalues>
 
 namespace fingertrack {
@@ -20,6 +24,28 @@ constexpr double kMinHomogeneousW = 1e-9;
 /// Smallest/largest eigenvalue of the Gauss-Newton normal matrix below this: the depth along the
 /// rays is unobservable (rays parallel to numerical precision).
 constexpr double kMinNormalMatrixConditioning = 1e-14;
+
+/// Two doubles processed as one (SSE2 on x86-64, generic vector code elsewhere): the square roots
+/// and divisions of two blobs cost those of one in the per-blob passes of the candidate search.
+/// Every operation is the scalar one per lane, so the Jacobians and epipolar lines come out bit
+/// for bit as pixelJacobian's and epipolarLine's. (Pairs of pairings in lanes gained nothing.)
+using Lanes = double __attribute__((vector_size(2 * sizeof(double))));
+using LaneMask = std::int64_t __attribute__((vector_size(2 * sizeof(double))));
+constexpr size_t kLaneCount = 2;
+
+Lanes laneSqrt(Lanes value) {
+#if defined(__SSE2__)
+  return _mm_sqrt_pd(value);
+#else
+  return Lanes{std::sqrt(value[0]), std::sqrt(value[1])};
+#endif
+}
+
+/// Per lane: mask ? value : otherwise.
+Lanes laneSelect(LaneMask mask, Lanes value, Lanes otherwise) {
+  return reinterpret_cast<Lanes>((reinterpret_cast<LaneMask>(value) & mask) |
+                                 (reinterpret_cast<LaneMask>(otherwise) & ~mask));
+}
 
 /// Normal equations of the pixel reprojection error at `p_world`. False when the point is
 /// behind (or on) one of the cameras.
@@ -118,27 +144,42 @@ Mat2 pixelJacobian(const CameraModel& camera, const Vec2& normalized) {
   return d_pixel_d_normalized;
 }
 
-/// The epipolar line of a point of a in normalised coordinates of b, with the norm of its
-/// normal; false when it is undefined (the point at the epipole).
-bool epipolarLine(const Mat3& essential_ab, const ImagePoint& point_a, Vec3& line,
-                  double& line_norm) {
-  line = essential_ab * point_a.normalized.homogeneous();
-  line_norm = line.head<2>().norm();
-  return line_norm > 0.0;
+/// The epipolar line E·(x, y, 1) of a point of a in normalised coordinates of b, with the
+/// square of the norm of its normal; written once for a point and for lanes of points.
+template <class Real>
+[[gnu::always_inline]] inline void epipolarLineAt(const Mat3& essential_ab, Real x, Real y,
+                                                  Real& l0, Real& l1, Real& l2, Real& normal_squared) {
+  l0 = essential_ab(0, 0) * x + essential_ab(0, 1) * y + essential_ab(0, 2);
+  l1 = essential_ab(1, 0) * x + essential_ab(1, 1) * y + essential_ab(1, 2);
+  l2 = essential_ab(2, 0) * x + essential_ab(2, 1) * y + essential_ab(2, 2);
+  normal_squared = l0 * l0 + l1 * l1;
 }
 
-std::optional<double> distanceFromLinePx(const Vec3& line, double line_norm,
-                                         const Mat2& d_pixel_d_normalized,
+/// The epipolar line of a point of a in normalised coordinates of b; false when it is undefined
+/// (the point at the epipole).
+bool epipolarLine(const Mat3& essential_ab, const ImagePoint& point_a, Vec3& line) {
+  double normal_squared = 0.0;
+  epipolarLineAt(essential_ab, point_a.normalized.x(), point_a.normalized.y(), line.x(), line.y(),
+                 line.z(), normal_squared);
+  return normal_squared > 0.0;
+}
+
+/// Pixel distance in b of `point_b` from the epipolar line `line` (normalised coordinates of b),
+/// with J = d pixel / d normalised point at point_b; nullopt where it is undefined.
+///
+/// The line is straight in normalised coordinates but curved in pixels. Locally, pixel offsets
+/// are J·(normalised offsets) with J = diag(f)·d distort; the pixel distance from the curve is
+/// the offset's component normal to the curve's tangent J·t: |l·x|/|l_xy| · |det J| / |J·t|
+/// with t = (−l_y, l_x)/|l_xy|, in which the norm of the line's normal cancels.
+std::optional<double> distanceFromLinePx(const Vec3& line, const Mat2& d_pixel_d_normalized,
                                          const ImagePoint& point_b) {
-  const double distance_normalized = line.dot(point_b.normalized.homogeneous()) / line_norm;
-  // The line is straight in normalised coordinates but curved in pixels. Locally, pixel offsets
-  // are J·(normalised offsets) with J = diag(f)·d distort; the pixel distance from the curve is
-  // the offset's component normal to the curve's tangent J·t: |d|·|det J| / |J·t|.
-  const Vec2 tangent(-line.y() / line_norm, line.x() / line_norm);
-  const double tangent_px = (d_pixel_d_normalized * tangent).norm();
-  if (!(tangent_px > 0.0)) return std::nullopt;
-  const double distance_px =
-      std::abs(distance_normalized) * std::abs(d_pixel_d_normalized.determinant()) / tangent_px;
+  const Mat2& j = d_pixel_d_normalized;
+  const double along = line.x() * point_b.normalized.x() + line.y() * point_b.normalized.y() + line.z();
+  const double tangent_x = j(0, 1) * line.x() - j(0, 0) * line.y();
+  const double tangent_y = j(1, 1) * line.x() - j(1, 0) * line.y();
+  const double determinant = j(0, 0) * j(1, 1) - j(1, 0) * j(0, 1);
+  const double distance_px = std::abs(along) * std::abs(determinant) /
+                             std::sqrt(tangent_x * tangent_x + tangent_y * tangent_y);
   if (!std::isfinite(distance_px)) return std::nullopt;
   return distance_px;
 }
@@ -148,10 +189,8 @@ std::optional<double> distanceFromLinePx(const Vec3& line, double line_norm,
 std::optional<double> epipolarDistancePx(const CameraModel& camera_b, const Mat3& essential_ab,
                                          const ImagePoint& point_a, const ImagePoint& point_b) {
   Vec3 line;
-  double line_norm = 0.0;
-  if (!epipolarLine(essential_ab, point_a, line, line_norm)) return std::nullopt;
-  return distanceFromLinePx(line, line_norm, pixelJacobian(camera_b, point_b.normalized),
-                            point_b);
+  if (!epipolarLine(essential_ab, point_a, line)) return std::nullopt;
+  return distanceFromLinePx(line, pixelJacobian(camera_b, point_b.normalized), point_b);
 }
 
 StereoPairGeometry::StereoPairGeometry(const Rig& rig, CameraIndex a, CameraIndex b)
@@ -337,13 +376,12 @@ constexpr int kMaxBuckets = 1024;
 /// baseline in the basis (u, v) perpendicular to it, 1 − cos θ / (|cos θ| + sin θ), which needs
 /// no trigonometric call. Unlike the epipole's image position it stays defined for a rectified
 /// (parallel) rig. `pu`, `pv` are the direction's components along u and v.
-double pencilPosition(double pu, double pv) {
+Lanes pencilPosition(Lanes pu, Lanes pv) {
   // A plane is a direction modulo its sign: take the one in the upper half-plane.
-  if (pv < 0.0 || (pv == 0.0 && pu < 0.0)) {
-    pu = -pu;
-    pv = -pv;
-  }
-  return 1.0 - pu / (std::abs(pu) + pv);
+  const LaneMask flip = (pv < 0.0) | ((pv == 0.0) & (pu < 0.0));
+  pu = laneSelect(flip, -pu, pu);
+  pv = laneSelect(flip, -pv, pv);
+  return 1.0 - pu / (laneSelect(pu < 0.0, -pu, pu) + pv);
 }
 
 /// Bucket of a pencil position: buckets split [0, 2) evenly.
@@ -352,38 +390,163 @@ int pencilBucket(double position, int buckets) {
   return std::clamp(bucket, 0, buckets - 1);
 }
 
-/// σ_max² of a 2×2 matrix. With |det| = σ_min·σ_max it bounds the pixel distance that
-/// distanceFromLinePx reports from below by σ_min times the normalised distance.
-double largestSingularValueSquared(const Mat2& jacobian) {
-  const double frobenius_squared = jacobian.squaredNorm();
-  const double determinant = jacobian.determinant();
-  return 0.5 * (frobenius_squared +
-                std::sqrt(std::max(0.0, frobenius_squared * frobenius_squared -
-                                            4.0 * determinant * determinant)));
-}
-
 /// Added to rayMidpoint's first-order reach, metres; pairings whose reach exceeds the largest
 /// are always in focus (their midpoint says too little: rays nearly parallel, a wide band).
 constexpr double kFocusReachMargin = 1e-4;
 constexpr double kLargestJudgedReach = 0.01;
 
+/// The normalised coordinates of the points indices[first …] into lanes, with their indices; a
+/// short last group repeats its last point.
+/// Inlined: through a call the lanes would be filled in memory and read back as a whole, a
+/// store-to-load stall that cost more than the lanes gain.
+[[gnu::always_inline]] inline void gatherLanes(std::span<const ImagePoint> points,
+                                               const std::vector<int>& indices, size_t first,
+                                               std::array<size_t, kLaneCount>& index, Lanes& x,
+                                               Lanes& y) {
+  for (size_t lane = 0; lane < kLaneCount; ++lane) {
+    index[lane] = static_cast<size_t>(indices[std::min(first + lane, indices.size() - 1)]);
+    x[lane] = points[index[lane]].normalized.x();
+    y[lane] = points[index[lane]].normalized.y();
+  }
+}
+
+/// For the points of b listed in `indices`: the pixel Jacobian, the pencil position shifted by one
+/// turn (+2) and its reach (kAsinBound · the sine bound), and whether the point is bucketed at all
+/// (defined plane, sine ≤ kMaxBucketedSine) — the bounds findCandidates explains.
+void pencilBoundsOfB(const StereoPairGeometry& pair, std::span<const ImagePoint> points_b,
+                     double band_px, StereoScratch& scratch) {
+  const CameraIntrinsics& intrinsics = pair.model_b.intrinsics();
+  const Vec3& u = pair.pencil_u;
+  const Vec3& v = pair.pencil_v;
+  const std::vector<int>& indices = scratch.bucketed_b;
+  const double band = band_px * kToleranceSlack;
+  for (size_t first = 0; first < indices.size(); first += kLaneCount) {
+    std::array<size_t, kLaneCount> index{};
+    Lanes x{};
+    Lanes y{};
+    gatherLanes(points_b, indices, first, index, x, y);
+    const DistortionAt<Lanes> d = distortionAt(intrinsics.distortion, x, y);
+    const Lanes j00 = d.d_x_d_x * intrinsics.fx_px;
+    const Lanes j01 = d.d_x_d_y * intrinsics.fx_px;
+    const Lanes j10 = d.d_y_d_x * intrinsics.fy_px;
+    const Lanes j11 = d.d_y_d_y * intrinsics.fy_px;
+    const Lanes pu = x * u.x() + y * u.y() + u.z();
+    const Lanes pv = x * v.x() + y * v.y() + v.z();
+    const Lanes perpendicular_squared = pu * pu + pv * pv;
+    const Lanes direction_squared = x * x + y * y + 1.0;
+    const Lanes determinant = j00 * j11 - j10 * j01;
+    const Lanes determinant_squared = determinant * determinant;
+    // σ_max² of J, then band_px / (σ_min(J)·r) with σ_min = |det J| / σ_max: a lower bound of
+    // the pixel distance distanceFromLinePx reports is σ_min times the normalised distance.
+    const Lanes frobenius_squared = j00 * j00 + j10 * j10 + j01 * j01 + j11 * j11;
+    const Lanes discriminant = frobenius_squared * frobenius_squared - 4.0 * determinant_squared;
+    const Lanes largest_squared =
+        0.5 * (frobenius_squared + laneSqrt(laneSelect(discriminant > 0.0, discriminant, Lanes{})));
+    const Lanes sine = laneSqrt(band * band * largest_squared /
+                                (perpendicular_squared * determinant_squared)) +
+                       kAngleSlack;
+    const LaneMask bucketable =
+        (determinant_squared > 0.0) &
+        (perpendicular_squared >
+         kMinPerpendicularFraction * kMinPerpendicularFraction * direction_squared) &
+        (sine <= kMaxBucketedSine);
+    const Lanes position = pencilPosition(pu, pv) + 2.0;
+    for (size_t lane = 0; lane < kLaneCount && first + lane < indices.size(); ++lane) {
+      const size_t j = index[lane];
+      scratch.pixel_jacobian_b[j] << j00[lane], j01[lane], j10[lane], j11[lane];
+      scratch.pencil_position_b[j] = position[lane];
+      scratch.pencil_reach_b[j] = kAsinBound * sine[lane];
+      scratch.bucketable_b[j] = bucketable[lane] != 0 ? 1 : 0;
+    }
+  }
+}
+
+/// For the points of a listed in `indices`: the epipolar line in b (as epipolarLine, bit for
+/// bit) and the pencil bucket of its plane, or kTestEveryPoint for a ray along the baseline, or
+/// kNoLine where the line is undefined.
+constexpr int kTestEveryPoint = -1;
+constexpr int kNoLine = -2;
+
+void pencilBucketsOfA(const StereoPairGeometry& pair, std::span<const ImagePoint> points_a,
+                      int buckets, StereoScratch& scratch) {
+  const Mat3& essential = pair.essential_ab;
+  const Mat3 R_camb_cama = pair.T_camb_cama.linear();
+  // The ray of a in b's frame, dotted with the pencil basis: R·(x, y, 1) · u = (Rᵀu) · (x, y, 1).
+  const Vec3 u = R_camb_cama.transpose() * pair.pencil_u;
+  const Vec3 v = R_camb_cama.transpose() * pair.pencil_v;
+  const std::vector<int>& indices = scratch.searched_a;
+  for (size_t first = 0; first < indices.size(); first += kLaneCount) {
+    std::array<size_t, kLaneCount> index{};
+    Lanes x{};
+    Lanes y{};
+    gatherLanes(points_a, indices, first, index, x, y);
+    Lanes l0, l1, l2, normal_squared;
+    epipolarLineAt(essential, x, y, l0, l1, l2, normal_squared);
+    const Lanes pu = x * u.x() + y * u.y() + u.z();
+    const Lanes pv = x * v.x() + y * v.y() + v.z();
+    const LaneMask along_baseline =
+        ~(pu * pu + pv * pv > kMinPerpendicularFraction * kMinPerpendicularFraction * (x * x + y * y + 1.0));
+    const Lanes position = pencilPosition(pu, pv);
+    for (size_t lane = 0; lane < kLaneCount && first + lane < indices.size(); ++lane) {
+      const size_t i = index[lane];
+      scratch.line_a[i] = Vec3(l0[lane], l1[lane], l2[lane]);
+      scratch.bucket_a[i] = !(normal_squared[lane] > 0.0) ? kNoLine
+                            : along_baseline[lane] != 0 ? kTestEveryPoint
+                                                        : pencilBucket(position[lane], buckets);
+    }
+  }
+}
+
+/// Orders `judged` by x up to one cell of a counting sort into `judged_by_x` (linear in the count,
+/// where a comparison sort of ~100 midpoints cost more than the sweep itself); the cell width.
+double orderByX(StereoScratch& scratch, double lowest_x, double highest_x) {
+  const auto& judged = scratch.judged;
+  const auto cells = static_cast<int>(4 * judged.size());
+  const double extent = highest_x - lowest_x;
+  double scale = static_cast<double>(cells) / extent;
+  // One cell for equal (or absurdly spread) x: the sweep then compares more pairs, never fewer.
+  if (!(extent > 0.0) || !std::isfinite(scale)) scale = 0.0;
+  scratch.cell_start.assign(static_cast<size_t>(cells) + 1, 0);
+  scratch.cell_of.resize(judged.size());
+  for (size_t k = 0; k < judged.size(); ++k) {
+    const int cell = std::min(static_cast<int>((judged[k].x - lowest_x) * scale), cells - 1);
+    scratch.cell_of[k] = cell;
+    ++scratch.cell_start[static_cast<size_t>(cell) + 1];
+  }
+  for (int c = 0; c < cells; ++c) scratch.cell_start[static_cast<size_t>(c) + 1] += scratch.cell_start[static_cast<size_t>(c)];
+  scratch.judged_by_x.resize(judged.size());
+  for (size_t k = 0; k < judged.size(); ++k) {
+    scratch.judged_by_x[static_cast<size_t>(scratch.cell_start[static_cast<size_t>(scratch.cell_of[k])]++)] = judged[k];
+  }
+  return scale > 0.0 ? extent / cells : extent;
+}
+
 /// Marks the pending pairings in focus (CandidateFocus), judged on their midpoints with each
-/// tolerance widened by the reach of the pairings involved. A sweep over the midpoints sorted by
+/// tolerance widened by the reach of the pairings involved. A sweep over the midpoints ordered by
 /// x: a pair of pairings farther apart in x than the longest link (widened) is never a link.
 void markInFocus(const CandidateFocus& focus, StereoScratch& scratch) {
   const auto count = scratch.pending.size();
   scratch.in_focus.assign(count, 0);
   if (count == 0) return;
   double longest_link = 0.0;
-  for (const double length : focus.link_lengths) longest_link = std::max(longest_link, length);
+  double shortest_link = std::numeric_limits<double>::infinity();
+  for (const double length : focus.link_lengths) {
+    longest_link = std::max(longest_link, length);
+    shortest_link = std::min(shortest_link, length);
+  }
   // Pairings whose reach is too large to judge are in focus; the others go into the sweep.
   double largest_reach = 0.0;
-  scratch.by_x.clear();
+  double lowest_x = std::numeric_limits<double>::infinity();
+  double highest_x = -lowest_x;
+  scratch.judged.clear();
   for (size_t k = 0; k < count; ++k) {
     const StereoScratch::Pending& p = scratch.pending[k];
     if (p.reach <= kLargestJudgedReach) {
       largest_reach = std::max(largest_reach, p.reach);
-      scratch.by_x.emplace_back(p.midpoint_world.x(), static_cast<int>(k));
+      const Vec3& m = p.midpoint_world;
+      lowest_x = std::min(lowest_x, m.x());
+      highest_x = std::max(highest_x, m.x());
+      scratch.judged.push_back({m.x(), m.y(), m.z(), p.reach, static_cast<int>(k)});
     } else {
       scratch.in_focus[k] = 1;
     }
@@ -395,15 +558,29 @@ void markInFocus(const CandidateFocus& focus, StereoScratch& scratch) {
                        [&](double length) { return std::abs(distance - length) <= tolerance; });
   };
   // Judged pairings among themselves: a sweep over x, which pairs farther apart than the
-  // longest link (widened) never reach.
-  const double window = longest_link + focus.length_tolerance + 2.0 * largest_reach;
-  std::sort(scratch.by_x.begin(), scratch.by_x.end());
-  const size_t judged = scratch.by_x.size();
+  // longest link (widened) never reach; the order's cell widens it once more.
+  const auto& by_x = scratch.judged_by_x;
+  const size_t judged = scratch.judged.size();
+  const double window = longest_link + focus.length_tolerance + 2.0 * largest_reach +
+                        (judged > 0 ? orderByX(scratch, lowest_x, highest_x) : 0.0);
+  // Pairs whose squared distance rules every link out skip the exact test (its square root).
+  // The slack keeps the rejection far outside the rounding of either computation.
+  constexpr double kRejectionSlack = 1e-9;
   for (size_t first = 0; first < judged; ++first) {
-    const auto x = static_cast<size_t>(scratch.by_x[first].second);
-    for (size_t second = first + 1; second < judged && scratch.by_x[second].first - scratch.by_x[first].first <= window;
-         ++second) {
-      const auto y = static_cast<size_t>(scratch.by_x[second].second);
+    const StereoScratch::JudgedMidpoint& p = by_x[first];
+    for (size_t second = first + 1; second < judged && by_x[second].x - p.x <= window; ++second) {
+      const StereoScratch::JudgedMidpoint& q = by_x[second];
+      const double tolerance = focus.length_tolerance + p.reach + q.reach;
+      const double farthest = (longest_link + tolerance) * (1.0 + kRejectionSlack);
+      const double dy = q.y - p.y;
+      const double dz = q.z - p.z;
+      if (std::abs(dy) > farthest || std::abs(dz) > farthest) continue;
+      const double dx = q.x - p.x;
+      const double squared = dx * dx + dy * dy + dz * dz;
+      const double nearest = (shortest_link - tolerance) * (1.0 - kRejectionSlack);
+      if (squared > farthest * farthest || (nearest > 0.0 && squared < nearest * nearest)) continue;
+      const auto x = static_cast<size_t>(p.pending);
+      const auto y = static_cast<size_t>(q.pending);
       if (atALinkLength(scratch.pending[x], scratch.pending[y])) scratch.in_focus[x] = scratch.in_focus[y] = 1;
     }
   }
@@ -447,42 +624,33 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
   scratch.first_bucket.resize(count_b);
   scratch.bucket_span.resize(count_b);
   scratch.pixel_jacobian_b.resize(count_b);
+  scratch.pencil_position_b.resize(count_b);
+  scratch.pencil_reach_b.resize(count_b);
+  scratch.bucketable_b.resize(count_b);
   scratch.bucket_start.assign(static_cast<size_t>(buckets) + 1, 0);
+  scratch.bucketed_b.clear();
+  for (size_t j = 0; j < count_b; ++j) {
+    if (usable_b == nullptr || usable_b[j] != 0) scratch.bucketed_b.push_back(static_cast<int>(j));
+  }
+  pencilBoundsOfB(pair, points_b, options.band_px, scratch);
   for (size_t j = 0; j < count_b; ++j) {
     int first = 0;
     int span = 0;
     if (usable_b == nullptr || usable_b[j] != 0) {
       span = buckets;  // unless it is narrower: every bucket
-      scratch.pixel_jacobian_b[j] = pixelJacobian(pair.model_b, points_b[j].normalized);
-      const Vec3 direction = points_b[j].normalized.homogeneous();
-      const double pu = direction.dot(pair.pencil_u);
-      const double pv = direction.dot(pair.pencil_v);
-      const double perpendicular_squared = pu * pu + pv * pv;
-      const Mat2& jacobian = scratch.pixel_jacobian_b[j];
-      const double determinant = std::abs(jacobian.determinant());
-      if (determinant > 0.0 && perpendicular_squared > kMinPerpendicularFraction *
-                                                           kMinPerpendicularFraction *
-                                                           direction.squaredNorm()) {
-        // band_px / (σ_min(J)·r) with σ_min = |det J| / σ_max, under one square root.
-        const double band = options.band_px * kToleranceSlack;
-        const double sine =
-            std::sqrt(band * band * largestSingularValueSquared(jacobian) /
-                      (perpendicular_squared * determinant * determinant)) +
-            kAngleSlack;
-        if (sine <= kMaxBucketedSine) {
-          // The planes within angle asin(sine) ≤ kAsinBound·sine of the point's; the pencil
-          // position moves at most as fast as the angle. Shifted by one turn (2) so that the
-          // truncation to a bucket is a floor.
-          const double reach = kAsinBound * sine;
-          const double position = pencilPosition(pu, pv) + 2.0;
-          const double half_buckets = 0.5 * buckets;
-          const int low_bucket = static_cast<int>((position - reach) * half_buckets) - buckets;
-          const int high_bucket = static_cast<int>((position + reach) * half_buckets) - buckets;
-          const int width = high_bucket - low_bucket + 1;
-          if (width < buckets) {
-            first = low_bucket < 0 ? low_bucket + buckets : low_bucket;
-            span = width;
-          }
+      if (scratch.bucketable_b[j] != 0) {
+        // The planes within angle asin(sine) ≤ kAsinBound·sine of the point's; the pencil
+        // position moves at most as fast as the angle. Shifted by one turn (2) so that the
+        // truncation to a bucket is a floor.
+        const double reach = scratch.pencil_reach_b[j];
+        const double position = scratch.pencil_position_b[j];
+        const double half_buckets = 0.5 * buckets;
+        const int low_bucket = static_cast<int>((position - reach) * half_buckets) - buckets;
+        const int high_bucket = static_cast<int>((position + reach) * half_buckets) - buckets;
+        const int width = high_bucket - low_bucket + 1;
+        if (width < buckets) {
+          first = low_bucket < 0 ? low_bucket + buckets : low_bucket;
+          span = width;
         }
       }
     }
@@ -535,45 +703,41 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
         triangulatePair(pair, points_a[i], points_b[j], lowest_depth, highest_depth, &rms_px);
     keep(i, j, distance_px, p_world, rms_px);
   };
-  // In focus mode a pairing waits for markInFocus; triangulatePair's own early depth test
-  // drops the same pairings here, before they are judged.
-  const auto holdBack = [&](size_t i, size_t j, double distance_px) {
+  scratch.searched_a.clear();
+  for (size_t i = 0; i < points_a.size(); ++i) {
+    if (usable_a == nullptr || usable_a[i] != 0) scratch.searched_a.push_back(static_cast<int>(i));
+  }
+  scratch.line_a.resize(points_a.size());
+  scratch.bucket_a.resize(points_a.size());
+  pencilBucketsOfA(pair, points_a, buckets, scratch);
+  scratch.pending.clear();
+  const auto test = [&](size_t i, size_t j) {
+    const std::optional<double> distance_px =
+        distanceFromLinePx(scratch.line_a[i], scratch.pixel_jacobian_b[j], points_b[j]);
+    if (!distance_px || *distance_px > options.band_px) return;
+    if (focus == nullptr) {
+      triangulateInto(i, j, *distance_px);
+      return;
+    }
     double reach = 0.0;
     const std::optional<Vec3> p_cama =
         midpointInDepth(pair, points_a[i], points_b[j], lowest_depth, highest_depth, &reach);
     if (!p_cama) return;
-    scratch.pending.push_back({static_cast<int>(i), static_cast<int>(j), distance_px, *p_cama,
+    scratch.pending.push_back({static_cast<int>(i), static_cast<int>(j), *distance_px, *p_cama,
                                pair.T_world_cama * *p_cama, reach + kFocusReachMargin});
   };
-  scratch.pending.clear();
-  Vec3 line;
-  double line_norm = 0.0;
-  const auto test = [&](size_t i, size_t j) {
-    const std::optional<double> distance_px =
-        distanceFromLinePx(line, line_norm, scratch.pixel_jacobian_b[j], points_b[j]);
-    if (!distance_px || *distance_px > options.band_px) return;
-    if (focus != nullptr) {
-      holdBack(i, j, *distance_px);
-    } else {
-      triangulateInto(i, j, *distance_px);
-    }
-  };
-  const Mat3 R_camb_cama = pair.T_camb_cama.linear();
-  for (size_t i = 0; i < points_a.size(); ++i) {
-    if (usable_a != nullptr && usable_a[i] == 0) continue;
-    if (!epipolarLine(pair.essential_ab, points_a[i], line, line_norm)) continue;
-    const Vec3 direction = R_camb_cama * points_a[i].normalized.homogeneous();
-    const double pu = direction.dot(pair.pencil_u);
-    const double pv = direction.dot(pair.pencil_v);
-    if (!(pu * pu + pv * pv >
-          kMinPerpendicularFraction * kMinPerpendicularFraction * direction.squaredNorm())) {
+  for (const int searched : scratch.searched_a) {
+    const auto i = static_cast<size_t>(searched);
+    const int bucket = scratch.bucket_a[i];
+    if (bucket == kNoLine) continue;
+    if (bucket == kTestEveryPoint) {
       for (size_t j = 0; j < count_b; ++j) {
         if (usable_b == nullptr || usable_b[j] != 0) test(i, j);
       }
       continue;
     }
-    const auto bucket = static_cast<size_t>(pencilBucket(pencilPosition(pu, pv), buckets));
-    for (int k = scratch.bucket_start[bucket]; k < scratch.bucket_start[bucket + 1]; ++k) {
+    const auto b = static_cast<size_t>(bucket);
+    for (int k = scratch.bucket_start[b]; k < scratch.bucket_start[b + 1]; ++k) {
       test(i, static_cast<size_t>(scratch.bucket_points[static_cast<size_t>(k)]));
     }
   }

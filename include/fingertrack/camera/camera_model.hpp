@@ -24,6 +24,32 @@ struct CameraIntrinsics {
   Mat3 K() const;
 };
 
+/// The distortion of a normalised point (x, y) with its Jacobian d distorted / d normalised,
+/// written once for one point (Real = double) and for lanes of points (a GCC vector of doubles):
+/// the same operations in the same order, so that both give the same bits.
+template <class Real>
+struct DistortionAt {
+  Real x, y;
+  Real d_x_d_x, d_x_d_y, d_y_d_x, d_y_d_y;
+};
+
+template <class Real>
+[[gnu::always_inline]] inline DistortionAt<Real> distortionAt(
+    const std::array<double, 5>& coefficients, Real x, Real y) {
+  const auto& [k1, k2, p1, p2, k3] = coefficients;
+  const Real r2 = x * x + y * y;
+  const Real radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+  // d radial / d r2, so that d radial / dx = 2x · dradial.
+  const Real dradial = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2);
+  const Real cross = 2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y;
+  return {x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+          y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
+          radial + 2.0 * x * x * dradial + 2.0 * p1 * y + 6.0 * p2 * x,
+          cross,
+          cross,
+          radial + 2.0 * y * y * dradial + 6.0 * p1 * y + 2.0 * p2 * x};
+}
+
 class CameraModel {
  public:
   CameraModel() = default;

@@ -112,6 +112,17 @@ struct StereoScratch {
   std::vector<int> first_bucket, bucket_span;
   /// Per point of b: d pixel / d normalised point (computed once per point, not per pair).
   std::vector<Mat2> pixel_jacobian_b;
+  /// Per point of b: its pencil position (+2), how far its band reaches in it, and whether it
+  /// is bucketed at all; the points they are computed for (the usable ones).
+  std::vector<double> pencil_position_b, pencil_reach_b;
+  std::vector<std::uint8_t> bucketable_b;
+  std::vector<int> bucketed_b;
+  /// Per point of a: its epipolar line in b and its pencil bucket; the points searched (the
+  /// usable ones); the pairings (a, b) whose band test is due.
+  std::vector<Vec3> line_a;
+  std::vector<int> bucket_a;
+  std::vector<int> searched_a;
+  std::vector<std::pair<int, int>> tested;
   /// Prior gating (findStereoCandidatesNearPrior): which points may take part.
   std::vector<std::uint8_t> usable_a, usable_b;
   /// Predicted markers' pixels in cameras a and b.
@@ -128,8 +139,15 @@ struct StereoScratch {
   };
   std::vector<Pending> pending;
   std::vector<std::uint8_t> in_focus;
-  /// Pending pairings by midpoint x: (x, index into pending).
-  std::vector<std::pair<double, int>> by_x;
+  /// The pending pairings judged by their midpoints (world frame), ordered by x up to one cell
+  /// of a counting sort (cell_start: CSR over the cells, cell_of: each judged one's cell).
+  struct JudgedMidpoint {
+    double x = 0.0, y = 0.0, z = 0.0;
+    double reach = 0.0;
+    int pending = -1;
+  };
+  std::vector<JudgedMidpoint> judged, judged_by_x;
+  std::vector<int> cell_start, cell_of;
 };
 
 /// Where a stereo candidate must lie to be worth its exact triangulation: at about one of the
