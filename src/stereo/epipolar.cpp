@@ -395,24 +395,23 @@ int pencilBucket(double position, int buckets) {
 constexpr double kFocusReachMargin = 1e-4;
 constexpr double kLargestJudgedReach = 0.01;
 
-/// The normalised coordinates of the points indices[first …] into lanes, with their indices; a
-/// short last group repeats its last point.
-/// Inlined: through a call the lanes would be filled in memory and read back as a whole, a
-/// store-to-load stall that cost more than the lanes gain.
+/// The normalised coordinates of the points indices[first …] into lanes; a short last group
+/// repeats its last point. Inlined: through a call the lanes would be filled in memory and read
+/// back as a whole, a store-to-load stall that cost more than the lanes gain.
 [[gnu::always_inline]] inline void gatherLanes(std::span<const ImagePoint> points,
                                                const std::vector<int>& indices, size_t first,
-                                               std::array<size_t, kLaneCount>& index, Lanes& x,
-                                               Lanes& y) {
+                                               Lanes& x, Lanes& y) {
   for (size_t lane = 0; lane < kLaneCount; ++lane) {
-    index[lane] = static_cast<size_t>(indices[std::min(first + lane, indices.size() - 1)]);
-    x[lane] = points[index[lane]].normalized.x();
-    y[lane] = points[index[lane]].normalized.y();
+    const auto index = static_cast<size_t>(indices[std::min(first + lane, indices.size() - 1)]);
+    x[lane] = points[index].normalized.x();
+    y[lane] = points[index].normalized.y();
   }
 }
 
-/// For the points of b listed in `indices`: the pixel Jacobian, the pencil position shifted by one
-/// turn (+2) and its reach (kAsinBound · the sine bound), and whether the point is bucketed at all
-/// (defined plane, sine ≤ kMaxBucketedSine) — the bounds findCandidates explains.
+/// For the points of b listed in bucketed_b, at their positions there: the pixel Jacobian, the
+/// pencil position shifted by one turn (+2) and its reach (kAsinBound · the sine bound), and
+/// whether the point is bucketed at all (defined plane, sine ≤ kMaxBucketedSine) — the bounds
+/// findCandidates explains.
 void pencilBoundsOfB(const StereoPairGeometry& pair, std::span<const ImagePoint> points_b,
                      double band_px, StereoScratch& scratch) {
   const CameraIntrinsics& intrinsics = pair.model_b.intrinsics();
@@ -421,10 +420,9 @@ void pencilBoundsOfB(const StereoPairGeometry& pair, std::span<const ImagePoint>
   const std::vector<int>& indices = scratch.bucketed_b;
   const double band = band_px * kToleranceSlack;
   for (size_t first = 0; first < indices.size(); first += kLaneCount) {
-    std::array<size_t, kLaneCount> index{};
     Lanes x{};
     Lanes y{};
-    gatherLanes(points_b, indices, first, index, x, y);
+    gatherLanes(points_b, indices, first, x, y);
     const DistortionAt<Lanes> d = distortionAt(intrinsics.distortion, x, y);
     const Lanes j00 = d.d_x_d_x * intrinsics.fx_px;
     const Lanes j01 = d.d_x_d_y * intrinsics.fx_px;
@@ -452,7 +450,7 @@ void pencilBoundsOfB(const StereoPairGeometry& pair, std::span<const ImagePoint>
         (sine <= kMaxBucketedSine);
     const Lanes position = pencilPosition(pu, pv) + 2.0;
     for (size_t lane = 0; lane < kLaneCount && first + lane < indices.size(); ++lane) {
-      const size_t j = index[lane];
+      const size_t j = first + lane;
       scratch.pixel_jacobian_b[j] << j00[lane], j01[lane], j10[lane], j11[lane];
       scratch.pencil_position_b[j] = position[lane];
       scratch.pencil_reach_b[j] = kAsinBound * sine[lane];
@@ -461,9 +459,9 @@ void pencilBoundsOfB(const StereoPairGeometry& pair, std::span<const ImagePoint>
   }
 }
 
-/// For the points of a listed in `indices`: the epipolar line in b (as epipolarLine, bit for
-/// bit) and the pencil bucket of its plane, or kTestEveryPoint for a ray along the baseline, or
-/// kNoLine where the line is undefined.
+/// For the points of a listed in searched_a, at their positions there: the epipolar line in b
+/// (as epipolarLine, bit for bit) and the pencil bucket of its plane, or kTestEveryPoint for a
+/// ray along the baseline, or kNoLine where the line is undefined.
 constexpr int kTestEveryPoint = -1;
 constexpr int kNoLine = -2;
 
@@ -476,10 +474,9 @@ void pencilBucketsOfA(const StereoPairGeometry& pair, std::span<const ImagePoint
   const Vec3 v = R_camb_cama.transpose() * pair.pencil_v;
   const std::vector<int>& indices = scratch.searched_a;
   for (size_t first = 0; first < indices.size(); first += kLaneCount) {
-    std::array<size_t, kLaneCount> index{};
     Lanes x{};
     Lanes y{};
-    gatherLanes(points_a, indices, first, index, x, y);
+    gatherLanes(points_a, indices, first, x, y);
     Lanes l0, l1, l2, normal_squared;
     epipolarLineAt(essential, x, y, l0, l1, l2, normal_squared);
     const Lanes pu = x * u.x() + y * u.y() + u.z();
@@ -488,7 +485,7 @@ void pencilBucketsOfA(const StereoPairGeometry& pair, std::span<const ImagePoint
         ~(pu * pu + pv * pv > kMinPerpendicularFraction * kMinPerpendicularFraction * (x * x + y * y + 1.0));
     const Lanes position = pencilPosition(pu, pv);
     for (size_t lane = 0; lane < kLaneCount && first + lane < indices.size(); ++lane) {
-      const size_t i = index[lane];
+      const size_t i = first + lane;
       scratch.line_a[i] = Vec3(l0[lane], l1[lane], l2[lane]);
       scratch.bucket_a[i] = !(normal_squared[lane] > 0.0) ? kNoLine
                             : along_baseline[lane] != 0 ? kTestEveryPoint
@@ -621,37 +618,37 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
           : static_cast<size_t>(std::count_if(usable_b, usable_b + count_b,
                                               [](std::uint8_t usable) { return usable != 0; }));
   const int buckets = std::clamp(static_cast<int>(4 * usable_count_b), kMinBuckets, kMaxBuckets);
-  scratch.first_bucket.resize(count_b);
-  scratch.bucket_span.resize(count_b);
-  scratch.pixel_jacobian_b.resize(count_b);
-  scratch.pencil_position_b.resize(count_b);
-  scratch.pencil_reach_b.resize(count_b);
-  scratch.bucketable_b.resize(count_b);
-  scratch.bucket_start.assign(static_cast<size_t>(buckets) + 1, 0);
+  // Per-point arrays of b are indexed by the position in bucketed_b (the usable points in
+  // ascending order), so that the prior's few gated points sit in a few cache lines.
   scratch.bucketed_b.clear();
   for (size_t j = 0; j < count_b; ++j) {
     if (usable_b == nullptr || usable_b[j] != 0) scratch.bucketed_b.push_back(static_cast<int>(j));
   }
+  const size_t bucketed_count = scratch.bucketed_b.size();
+  scratch.first_bucket.resize(bucketed_count);
+  scratch.bucket_span.resize(bucketed_count);
+  scratch.pixel_jacobian_b.resize(bucketed_count);
+  scratch.pencil_position_b.resize(bucketed_count);
+  scratch.pencil_reach_b.resize(bucketed_count);
+  scratch.bucketable_b.resize(bucketed_count);
+  scratch.bucket_start.assign(static_cast<size_t>(buckets) + 1, 0);
   pencilBoundsOfB(pair, points_b, options.band_px, scratch);
-  for (size_t j = 0; j < count_b; ++j) {
+  for (size_t j = 0; j < bucketed_count; ++j) {
     int first = 0;
-    int span = 0;
-    if (usable_b == nullptr || usable_b[j] != 0) {
-      span = buckets;  // unless it is narrower: every bucket
-      if (scratch.bucketable_b[j] != 0) {
-        // The planes within angle asin(sine) ≤ kAsinBound·sine of the point's; the pencil
-        // position moves at most as fast as the angle. Shifted by one turn (2) so that the
-        // truncation to a bucket is a floor.
-        const double reach = scratch.pencil_reach_b[j];
-        const double position = scratch.pencil_position_b[j];
-        const double half_buckets = 0.5 * buckets;
-        const int low_bucket = static_cast<int>((position - reach) * half_buckets) - buckets;
-        const int high_bucket = static_cast<int>((position + reach) * half_buckets) - buckets;
-        const int width = high_bucket - low_bucket + 1;
-        if (width < buckets) {
-          first = low_bucket < 0 ? low_bucket + buckets : low_bucket;
-          span = width;
-        }
+    int span = buckets;  // unless it is narrower: every bucket
+    if (scratch.bucketable_b[j] != 0) {
+      // The planes within angle asin(sine) ≤ kAsinBound·sine of the point's; the pencil
+      // position moves at most as fast as the angle. Shifted by one turn (2) so that the
+      // truncation to a bucket is a floor.
+      const double reach = scratch.pencil_reach_b[j];
+      const double position = scratch.pencil_position_b[j];
+      const double half_buckets = 0.5 * buckets;
+      const int low_bucket = static_cast<int>((position - reach) * half_buckets) - buckets;
+      const int high_bucket = static_cast<int>((position + reach) * half_buckets) - buckets;
+      const int width = high_bucket - low_bucket + 1;
+      if (width < buckets) {
+        first = low_bucket < 0 ? low_bucket + buckets : low_bucket;
+        span = width;
       }
     }
     scratch.first_bucket[j] = first;
@@ -659,7 +656,7 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
   }
   // Counted after the loop above, whose points are independent of each other (their square
   // roots and divisions overlap), not inside it.
-  for (size_t j = 0; j < count_b; ++j) {
+  for (size_t j = 0; j < bucketed_count; ++j) {
     for (int k = 0, bucket = scratch.first_bucket[j]; k < scratch.bucket_span[j];
          ++k, bucket = bucket + 1 == buckets ? 0 : bucket + 1) {
       ++scratch.bucket_start[static_cast<size_t>(bucket) + 1];
@@ -670,8 +667,8 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
   }
   scratch.bucket_points.resize(static_cast<size_t>(scratch.bucket_start.back()));
   // Filling in ascending j keeps every bucket sorted: the candidates come out in the same order
-  // as from the loop over all pairs.
-  for (size_t j = 0; j < count_b; ++j) {
+  // as from the loop over all pairs. Buckets hold positions in bucketed_b.
+  for (size_t j = 0; j < bucketed_count; ++j) {
     for (int k = 0, bucket = scratch.first_bucket[j]; k < scratch.bucket_span[j];
          ++k, bucket = bucket + 1 == buckets ? 0 : bucket + 1) {
       scratch.bucket_points[static_cast<size_t>(scratch.bucket_start[static_cast<size_t>(bucket)]++)] =
@@ -707,13 +704,15 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
   for (size_t i = 0; i < points_a.size(); ++i) {
     if (usable_a == nullptr || usable_a[i] != 0) scratch.searched_a.push_back(static_cast<int>(i));
   }
-  scratch.line_a.resize(points_a.size());
-  scratch.bucket_a.resize(points_a.size());
+  scratch.line_a.resize(scratch.searched_a.size());
+  scratch.bucket_a.resize(scratch.searched_a.size());
   pencilBucketsOfA(pair, points_a, buckets, scratch);
   scratch.pending.clear();
-  const auto test = [&](size_t i, size_t j) {
+  // Point i of a (its line the searched one's) against the bucketed point of b at `bucketed`.
+  const auto test = [&](size_t i, const Vec3& line, size_t bucketed) {
+    const auto j = static_cast<size_t>(scratch.bucketed_b[bucketed]);
     const std::optional<double> distance_px =
-        distanceFromLinePx(scratch.line_a[i], scratch.pixel_jacobian_b[j], points_b[j]);
+        distanceFromLinePx(line, scratch.pixel_jacobian_b[bucketed], points_b[j]);
     if (!distance_px || *distance_px > options.band_px) return;
     if (focus == nullptr) {
       triangulateInto(i, j, *distance_px);
@@ -726,19 +725,18 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
     scratch.pending.push_back({static_cast<int>(i), static_cast<int>(j), *distance_px, *p_cama,
                                pair.T_world_cama * *p_cama, reach + kFocusReachMargin});
   };
-  for (const int searched : scratch.searched_a) {
-    const auto i = static_cast<size_t>(searched);
-    const int bucket = scratch.bucket_a[i];
+  for (size_t searched = 0; searched < scratch.searched_a.size(); ++searched) {
+    const auto i = static_cast<size_t>(scratch.searched_a[searched]);
+    const Vec3& line = scratch.line_a[searched];
+    const int bucket = scratch.bucket_a[searched];
     if (bucket == kNoLine) continue;
     if (bucket == kTestEveryPoint) {
-      for (size_t j = 0; j < count_b; ++j) {
-        if (usable_b == nullptr || usable_b[j] != 0) test(i, j);
-      }
+      for (size_t bucketed = 0; bucketed < bucketed_count; ++bucketed) test(i, line, bucketed);
       continue;
     }
     const auto b = static_cast<size_t>(bucket);
     for (int k = scratch.bucket_start[b]; k < scratch.bucket_start[b + 1]; ++k) {
-      test(i, static_cast<size_t>(scratch.bucket_points[static_cast<size_t>(k)]));
+      test(i, line, static_cast<size_t>(scratch.bucket_points[static_cast<size_t>(k)]));
     }
   }
   if (focus == nullptr) return;

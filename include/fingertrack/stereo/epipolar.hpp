@@ -102,9 +102,13 @@ inline constexpr int kTwoViewRefineSteps = 2;
 /// Working memory of findStereoCandidates: once it has grown to the largest blob count seen, a
 /// call allocates nothing.
 struct StereoScratch {
-  /// Camera b's points bucketed by the epipolar plane they lie in (its angle about the baseline):
-  /// bucket k holds, in ascending order, every point that can be within the band of an epipolar
-  /// line whose plane angle falls into bucket k. CSR: bucket k is
+  /// Camera b's points taking part (all, or the ones the prior gates), in ascending order; the
+  /// per-point arrays of b below are indexed by the position in this list, so that the prior's
+  /// few gated points sit in a few cache lines.
+  std::vector<int> bucketed_b;
+  /// Those points bucketed by the epipolar plane they lie in (its angle about the baseline):
+  /// bucket k holds, in ascending order, the positions of every point that can be within the
+  /// band of an epipolar line whose plane angle falls into bucket k. CSR: bucket k is
   /// bucket_points[bucket_start[k] .. bucket_start[k + 1]).
   std::vector<int> bucket_start;
   std::vector<int> bucket_points;
@@ -113,16 +117,14 @@ struct StereoScratch {
   /// Per point of b: d pixel / d normalised point (computed once per point, not per pair).
   std::vector<Mat2> pixel_jacobian_b;
   /// Per point of b: its pencil position (+2), how far its band reaches in it, and whether it
-  /// is bucketed at all; the points they are computed for (the usable ones).
+  /// is bucketed at all.
   std::vector<double> pencil_position_b, pencil_reach_b;
   std::vector<std::uint8_t> bucketable_b;
-  std::vector<int> bucketed_b;
-  /// Per point of a: its epipolar line in b and its pencil bucket; the points searched (the
-  /// usable ones); the pairings (a, b) whose band test is due.
+  /// Camera a's points searched (all, or the gated ones), in ascending order, and for each, at
+  /// its position in that list: its epipolar line in b and its pencil bucket.
+  std::vector<int> searched_a;
   std::vector<Vec3> line_a;
   std::vector<int> bucket_a;
-  std::vector<int> searched_a;
-  std::vector<std::pair<int, int>> tested;
   /// Prior gating (findStereoCandidatesNearPrior): which points may take part.
   std::vector<std::uint8_t> usable_a, usable_b;
   /// Predicted markers' pixels in cameras a and b.
