@@ -596,6 +596,14 @@ void markInFocus(const CandidateFocus& focus, StereoScratch& scratch) {
   }
 }
 
+/// The indices below `count` whose `usable` flag is set (all of them without flags), ascending.
+void usableIndices(const std::uint8_t* usable, size_t count, std::vector<int>& out) {
+  out.clear();
+  for (size_t k = 0; k < count; ++k) {
+    if (usable == nullptr || usable[k] != 0) out.push_back(static_cast<int>(k));
+  }
+}
+
 void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> points_a,
                     std::span<const ImagePoint> points_b, const std::uint8_t* usable_a,
                     const std::uint8_t* usable_b, const CandidateFocus* focus,
@@ -611,19 +619,12 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
   // |sin(φ − φ_j)| ≤ tolerance_j / r_j, r_j its distance from the baseline axis (the normalised
   // distance from the line is ≥ r_j·|sin Δφ|) and tolerance_j = band_px / (smallest pixel scale).
   const size_t count_b = points_b.size();
-  // With prior gating, only the usable points are bucketed: as many buckets as they need.
-  const auto usable_count_b =
-      usable_b == nullptr
-          ? count_b
-          : static_cast<size_t>(std::count_if(usable_b, usable_b + count_b,
-                                              [](std::uint8_t usable) { return usable != 0; }));
-  const int buckets = std::clamp(static_cast<int>(4 * usable_count_b), kMinBuckets, kMaxBuckets);
   // Per-point arrays of b are indexed by the position in bucketed_b (the usable points in
-  // ascending order), so that the prior's few gated points sit in a few cache lines.
-  scratch.bucketed_b.clear();
-  for (size_t j = 0; j < count_b; ++j) {
-    if (usable_b == nullptr || usable_b[j] != 0) scratch.bucketed_b.push_back(static_cast<int>(j));
-  }
+  // ascending order), so that the prior's few gated points sit in a few cache lines. With prior
+  // gating, only those are bucketed: as many buckets as they need.
+  usableIndices(usable_b, count_b, scratch.bucketed_b);
+  const int buckets =
+      std::clamp(static_cast<int>(4 * scratch.bucketed_b.size()), kMinBuckets, kMaxBuckets);
   const size_t bucketed_count = scratch.bucketed_b.size();
   scratch.first_bucket.resize(bucketed_count);
   scratch.bucket_span.resize(bucketed_count);
@@ -700,10 +701,7 @@ void findCandidates(const StereoPairGeometry& pair, std::span<const ImagePoint> 
         triangulatePair(pair, points_a[i], points_b[j], lowest_depth, highest_depth, &rms_px);
     keep(i, j, distance_px, p_world, rms_px);
   };
-  scratch.searched_a.clear();
-  for (size_t i = 0; i < points_a.size(); ++i) {
-    if (usable_a == nullptr || usable_a[i] != 0) scratch.searched_a.push_back(static_cast<int>(i));
-  }
+  usableIndices(usable_a, points_a.size(), scratch.searched_a);
   scratch.line_a.resize(scratch.searched_a.size());
   scratch.bucket_a.resize(scratch.searched_a.size());
   pencilBucketsOfA(pair, points_a, buckets, scratch);
